@@ -1,0 +1,1 @@
+"""The ``powder-codesign`` command line (SPEC §8)."""

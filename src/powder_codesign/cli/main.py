@@ -1,0 +1,33 @@
+"""Entry point of the ``powder-codesign`` command."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from powder_codesign import __version__
+from powder_codesign.cli.common import run_cli
+from powder_codesign.cli.demo import demo
+from powder_codesign.cli.design import design
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="powder-codesign")
+def cli() -> None:
+    """Co-design a powder-dispensing tool and the policy that uses it.
+
+    Units: millimetres, milligrams, seconds, degrees.
+    """
+
+
+cli.add_command(design)
+cli.add_command(demo)
+
+
+def main(argv: list[str] | None = None) -> None:
+    sys.exit(run_cli(cli, argv))
+
+
+if __name__ == "__main__":
+    main()
