@@ -1,0 +1,125 @@
+"""Solver settings and the two fidelity presets (SPEC §2): one simulator, two configurations."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from powder_codesign.sim import kernels as K
+
+GRAVITY = 9810.0  # mm/s²
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Settings of the granular solver and of the bench around the tool.
+
+    :param radius_mm: particle radius (mm).
+    :param particle_mass_mg: mass of one particle (mg); at most 0.05 mg so that 15 mg is ≥ 300 particles.
+    :param dt: substep (s).
+    :param iterations: Jacobi constraint iterations per substep.
+    :param sor: over-relaxation factor of the Jacobi averaging.
+    :param shock: shock-propagation strength (mass scaling e^(shock·h/d) along effective gravity).
+    :param skin: extra neighbour-list radius as a fraction of the radius (lists rebuild on displacement).
+    :param max_neighbours: neighbour-list capacity per particle.
+    :param rest_speed: the powder is at rest when every particle is slower than this (mm/s)...
+    :param rest_time: ...for this long (s).
+    :param remove_margin: a particle this far (mm) below the tool's lowest point has left it.
+    :param sleep_speed: particles slower than this (mm/s, relative to the tool)...
+    :param sleep_time: ...for this long (s) sleep: they are held fixed in the tool until woken.
+    :param wake_accel: a sleeper wakes when the effective acceleration at it changes by this (mm/s²;
+        150 mm/s² is about 0.9° of incline or a 0.015 g shake).
+    :param wake_push: a sleeper wakes when an awake neighbour overlaps it by more than this (mm).
+    :param vial: high fidelity: a vial and a balance under the tool (else particles leaving count as
+        dispensed, low fidelity).
+    :param vial_drop_mm: height of the tool tip above the vial opening (mm).
+    :param vial_diameter_mm: inner diameter of the vial (mm).
+    :param balance_tau: first-order settling time constant of the balance (s).
+    :param readability_mg: balance readability (mg).
+    :param noise_mg: standard deviation of the balance noise (mg).
+    :param max_balance_wait: longest wait for the balance after the powder rests (s).
+    """
+
+    radius_mm: float = 0.18
+    particle_mass_mg: float = 0.05
+    dt: float = 1.0 / 1000.0
+    iterations: int = 2
+    sor: float = 1.5
+    shock: float = 1.0
+    skin: float = 0.5
+    max_neighbours: int = 32
+    rest_speed: float = 5.0
+    rest_time: float = 0.02
+    remove_margin: float = 1.0
+    sleep_speed: float = 0.0
+    sleep_time: float = 0.01
+    wake_accel: float = 150.0
+    wake_push: float = 0.01
+    vial: bool = False
+    vial_drop_mm: float = 40.0
+    vial_diameter_mm: float = 20.0
+    balance_tau: float = 0.3
+    readability_mg: float = 0.1
+    noise_mg: float = 0.05
+    max_balance_wait: float = 1.5
+
+    def __post_init__(self) -> None:
+        positive = ("radius_mm", "particle_mass_mg", "dt", "sor", "rest_speed", "rest_time", "vial_drop_mm",
+                    "vial_diameter_mm", "balance_tau", "readability_mg")
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise ValueError(f"{name}: {value!r} must be a positive number")
+        if self.particle_mass_mg > 0.05 + 1e-12:
+            raise ValueError(f"particle_mass_mg: {self.particle_mass_mg} exceeds 0.05 mg (milligram resolution)")
+        if not (isinstance(self.iterations, int) and self.iterations >= 1):
+            raise ValueError(f"iterations: {self.iterations!r} must be an integer ≥ 1")
+        if not 0 < self.sor < 2:
+            raise ValueError(f"sor: {self.sor} must be in (0, 2)")
+        if self.dt > self.radius_mm / 100.0:
+            raise ValueError(f"dt: {self.dt} s is too large for radius {self.radius_mm} mm (≤ radius/100 s)")
+
+    def settings_vector(self, bowl_a: float, bowl_c: float, tip_x: float) -> np.ndarray:
+        """The kernel's settings array for a tool with outer semi-axes (bowl_a, bowl_c) and tip at tip_x."""
+        v = np.zeros(K.N_SETTINGS)
+        v[K.DT] = self.dt
+        v[K.ITERATIONS] = self.iterations
+        v[K.SOR] = self.sor
+        v[K.SHOCK] = self.shock
+        v[K.RADIUS] = self.radius_mm
+        v[K.SKIN] = self.skin * self.radius_mm
+        v[K.GRAVITY] = GRAVITY
+        v[K.TIP_X] = tip_x
+        v[K.REMOVE_MARGIN] = self.remove_margin
+        v[K.SCENE_HALF] = 60.0
+        v[K.REST_SPEED] = self.rest_speed
+        v[K.REST_STEPS] = max(1, round(self.rest_time / self.dt))
+        v[K.BOWL_A] = bowl_a
+        v[K.BOWL_C] = bowl_c
+        v[K.SLEEP_SPEED] = self.sleep_speed
+        v[K.SLEEP_STEPS] = max(1, round(self.sleep_time / self.dt)) if self.sleep_speed > 0 else 1 << 30
+        v[K.WAKE_ACCEL] = self.wake_accel
+        v[K.WAKE_PUSH] = self.wake_push
+        return v
+
+    def replace(self, **changes: Any) -> SimConfig:
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+FIDELITIES: dict[str, SimConfig] = {
+    "low": SimConfig(),
+    "high": SimConfig(dt=1.0 / 2000.0, iterations=3, vial=True),
+}
+
+
+def fidelity_config(name: str) -> SimConfig:
+    """The preset called *name* (``low`` or ``high``)."""
+    try:
+        return FIDELITIES[name]
+    except KeyError:
+        raise ValueError(f"fidelity: {name!r} is not a fidelity; choose 'low' or 'high'") from None

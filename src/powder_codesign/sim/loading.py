@@ -1,0 +1,76 @@
+"""The initial load: particles settled in the bowl at the dispensing pose, cached per design, material
+parameters and size, so that episodes start from a ready bed."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from powder_codesign.morphology import ToolDesign
+from powder_codesign.sim.config import SimConfig
+from powder_codesign.sim.materials import ParticleParams
+from powder_codesign.utils.io import atomic_write_bytes
+
+BED_VERSION = 1
+SETTLE_SECONDS = 1.0
+
+
+def cache_dir() -> Path:
+    """Folder of cached beds: ``$POWDER_CODESIGN_CACHE`` or ``~/.cache/powder-codesign``."""
+    root = os.environ.get("POWDER_CODESIGN_CACHE") or Path.home() / ".cache" / "powder-codesign"
+    return Path(root) / "beds"
+
+
+def lattice_fill(design: ToolDesign, n: int, radius: float, rng: np.random.Generator) -> np.ndarray:
+    """*n* non-overlapping particle centres filling the bowl cavity from the bottom up."""
+    a, b, c = design.semi_axes
+    spacing = 2.0 * radius * 1.02
+    xs = np.arange(-a, a, spacing)
+    ys = np.arange(-b, b, spacing)
+    zs = np.arange(-c, 3 * c, spacing) + radius
+    gx, gy, gz = np.meshgrid(xs, ys, zs, indexing="ij")
+    points = np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()])
+    # inside the inner ellipsoid shrunk by the radius (or above the rim, within the rim ellipse)
+    scaled = points / np.array([a - radius, b - radius, c - radius])
+    below = (points[:, 2] <= 0) & ((scaled**2).sum(axis=1) <= 1.0)
+    above = (points[:, 2] > 0) & ((scaled[:, :2] ** 2).sum(axis=1) <= 1.0)
+    points = points[below | above]
+    if len(points) < n:
+        raise ValueError(f"n_particles: {n} do not fit in the tool {design.key} (room for {len(points)})")
+    points = points[np.lexsort((points[:, 0], points[:, 1], points[:, 2]))][:n]
+    return points + rng.uniform(-0.01, 0.01, size=points.shape) * radius
+
+
+def _bed_key(design: ToolDesign, params: ParticleParams, n: int, config: SimConfig, seed: int) -> str:
+    blob = json.dumps([BED_VERSION, design.key, params.key, n, config.radius_mm, config.dt, config.iterations,
+                       config.sor, config.shock, seed])
+    return hashlib.sha1(blob.encode()).hexdigest()[:16]
+
+
+def settled_bed(design: ToolDesign, params: ParticleParams, n: int, config: SimConfig, seed: int = 0,
+                use_cache: bool = True) -> np.ndarray:
+    """Positions (n, 3) of *n* particles at rest in the level tool, from the cache or freshly settled."""
+    from powder_codesign.sim.simulator import PowderSim
+
+    path = cache_dir() / f"{design.key}" / f"{_bed_key(design, params, n, config, seed)}.npy"
+    if use_cache and path.exists():
+        try:
+            return np.load(path)
+        except (OSError, ValueError):
+            path.unlink(missing_ok=True)  # a damaged cache entry is rebuilt
+    rng = np.random.default_rng(seed)
+    sim = PowderSim(design, config)
+    sim.load(lattice_fill(design, n, config.radius_mm, rng), params)
+    sim.hold(SETTLE_SECONDS, settle=True)
+    positions = sim.positions()
+    if use_cache:
+        from io import BytesIO
+
+        buf = BytesIO()
+        np.save(buf, positions)
+        atomic_write_bytes(path, buf.getvalue())
+    return positions

@@ -1,0 +1,145 @@
+"""`PowderSim`: powder in a moving tool, stepped by the incline and shake primitives (SPEC §2, §3)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from powder_codesign.morphology import ToolDesign
+from powder_codesign.sim import motion
+from powder_codesign.sim.balance import BalanceModel
+from powder_codesign.sim.config import GRAVITY, SimConfig
+from powder_codesign.sim.materials import ParticleParams
+from powder_codesign.sim.particles import ParticleSystem
+from powder_codesign.sim.sdf_grid import SdfGrid
+
+MAX_PITCH_DEG = 45.0
+
+
+@lru_cache(maxsize=8)
+def _grid_for(design: ToolDesign) -> SdfGrid:
+    return SdfGrid.for_design(design)
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one step did. Masses in mg, time in s, angle in degrees."""
+
+    dispensed_mg: float  # left the tool (low fidelity) / landed in the vial (high fidelity)
+    spilled_mg: float  # left the tool and missed the vial (high fidelity)
+    in_tool_mg: float
+    reading_mg: float  # what the robot observes: dispensed mass (low) or the balance reading (high)
+    pitch_deg: float
+    time_s: float  # simulated clock at the end of the step
+    substeps: int
+
+
+class PowderSim(ParticleSystem):
+    """Granular powder in a tool whose pitch and axial position follow the motion primitives.
+
+    The simulation frame is the tool frame; the tool pitches about its tip, which at rest is the world
+    origin, with the vial (high fidelity) centred below it.
+
+    :param design: the tool.
+    :param config: solver and bench settings (``fidelity_config('low' | 'high')``).
+    :param motion_config: timing of incline, shake and settling.
+    :param seed: seed of the balance noise.
+    """
+
+    def __init__(self, design: ToolDesign, config: SimConfig, motion_config: motion.MotionConfig | None = None,
+                 seed: int | None = None):
+        a, _, c = design.semi_axes
+        t = design.geometry.t
+        super().__init__(_grid_for(design), config, pivot_x=a, body_a=a + t, body_c=c + t)
+        self.design = design
+        self.motion = motion_config or motion.MotionConfig()
+        self.rng = np.random.default_rng(seed)
+
+    def load(self, positions: np.ndarray, params: ParticleParams) -> None:
+        super().load(positions, params)
+        self.n_initial = len(positions)
+        self.in_vial = np.zeros(self.n_initial, dtype=bool)
+        self.balance = BalanceModel(self.config.balance_tau, self.config.readability_mg, self.config.noise_mg,
+                                    self.rng)
+        self._accounted = np.zeros(self.n_initial, dtype=bool)
+
+    def world_positions(self) -> np.ndarray:
+        """Positions of the particles in the scene in the world frame."""
+        p = self.positions()
+        st, ct = math.sin(self.pitch), math.cos(self.pitch)
+        rx = p[:, 0] - self.pivot_x
+        return np.column_stack([ct * rx + st * p[:, 2], p[:, 1], -st * rx + ct * p[:, 2]])
+
+    # ------------------------------------------------------------------------------ primitives
+    def run(self, schedule: np.ndarray, settle: bool = False) -> int:
+        done = super().run(schedule, settle)
+        self._account_departures()
+        return done
+
+    def hold(self, duration: float, settle: bool = False) -> int:
+        return self.run(motion.hold(self.pitch, duration, self.config.dt), settle=settle)
+
+    def incline(self, delta_deg: float) -> int:
+        """Change the pitch by *delta_deg* (tip down positive), kept within [0°, 45°]."""
+        target = float(np.clip(math.degrees(self.pitch) + delta_deg, 0.0, MAX_PITCH_DEG))
+        if abs(target - math.degrees(self.pitch)) < 1e-9:
+            return 0
+        return self.run(motion.incline(self.pitch, math.radians(target), self.motion.incline_time, self.config.dt))
+
+    def shake(self, distance_mm: float) -> int:
+        """Retract by *distance_mm* along the tool axis and return quickly."""
+        if distance_mm <= 0:
+            return 0
+        return self.run(motion.shake(self.pitch, distance_mm, self.motion.retract_time, self.motion.return_time,
+                                     self.config.dt))
+
+    def step(self, incline_deg: float, shake_mm: float) -> StepResult:
+        """Incline, shake once, wait for the powder to rest (bounded); in high fidelity also for the
+        balance reading to settle (bounded)."""
+        start = self.substep
+        self.incline(incline_deg)
+        self.shake(shake_mm)
+        self.hold(self.motion.settle_time, settle=True)
+        observe_at = self.time
+        if self.config.vial:
+            last = max(self.balance.times, default=0.0)
+            wait = max(last - observe_at, 0.0) + self.balance.settle_time(max(last, observe_at),
+                                                                         self.config.readability_mg / 2)
+            wait = min(wait, self.config.max_balance_wait)
+            observe_at += wait
+            self.substep += round(wait / self.config.dt)
+        return self.result(observe_at, self.substep - start)
+
+    # ------------------------------------------------------------------------------ accounting
+    def _account_departures(self) -> None:
+        """Follow particles that left since the last call on their ballistic fall to the vial."""
+        new = ~self.in_scene & ~self._accounted
+        self._accounted |= new
+        if not self.config.vial or not new.any():
+            return
+        left = np.flatnonzero(new)
+        rows = self.removal[left]
+        t0 = rows[:, 0] * self.config.dt
+        x, y, z, vx, vy, vz = rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4], rows[:, 5], rows[:, 6]
+        drop = z + self.config.vial_drop_mm  # height above the vial opening
+        fall = (vz + np.sqrt(np.maximum(vz * vz + 2 * GRAVITY * drop, 0.0))) / GRAVITY
+        xl, yl = x + vx * fall, y + vy * fall
+        inside = (drop > 0) & (np.hypot(xl, yl) < self.config.vial_diameter_mm / 2 - self.config.radius_mm)
+        self.in_vial[left[inside]] = True
+        self.balance.add(t0[inside] + fall[inside], np.full(int(inside.sum()), self.config.particle_mass_mg))
+
+    def result(self, observe_at: float | None = None, substeps: int = 0) -> StepResult:
+        """Masses now; the balance is read at *observe_at* (default: now)."""
+        observe_at = self.time if observe_at is None else observe_at
+        m = self.config.particle_mass_mg
+        in_tool = float(np.sum(self.in_scene)) * m
+        left = float(self.n_initial) * m - in_tool
+        if self.config.vial:
+            dispensed = float(self.in_vial.sum()) * m
+            spilled, reading = left - dispensed, self.balance.read(observe_at)
+        else:
+            dispensed, spilled, reading = left, 0.0, left
+        return StepResult(dispensed, spilled, in_tool, reading, math.degrees(self.pitch), observe_at, substeps)
