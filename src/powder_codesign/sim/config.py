@@ -27,11 +27,6 @@ class SimConfig:
     :param rest_speed: the powder is at rest when every particle is slower than this (mm/s)...
     :param rest_time: ...for this long (s).
     :param remove_margin: a particle this far (mm) below the tool's lowest point has left it.
-    :param sleep_speed: particles slower than this (mm/s, relative to the tool)...
-    :param sleep_time: ...for this long (s) sleep: they are held fixed in the tool until woken.
-    :param wake_accel: a sleeper wakes when the effective acceleration at it changes by this (mm/s²;
-        150 mm/s² is about 0.9° of incline or a 0.015 g shake).
-    :param wake_push: a sleeper wakes when an awake neighbour overlaps it by more than this (mm).
     :param vial: high fidelity: a vial and a balance under the tool (else particles leaving count as
         dispensed, low fidelity).
     :param vial_drop_mm: height of the tool tip above the vial opening (mm).
@@ -45,18 +40,14 @@ class SimConfig:
     radius_mm: float = 0.18
     particle_mass_mg: float = 0.05
     dt: float = 1.0 / 1000.0
-    iterations: int = 2
-    sor: float = 1.5
-    shock: float = 1.0
+    iterations: int = 3
+    sor: float = 1.7
+    shock: float = 1.5
     skin: float = 0.5
     max_neighbours: int = 32
     rest_speed: float = 5.0
     rest_time: float = 0.02
     remove_margin: float = 1.0
-    sleep_speed: float = 0.0
-    sleep_time: float = 0.01
-    wake_accel: float = 150.0
-    wake_push: float = 0.01
     vial: bool = False
     vial_drop_mm: float = 40.0
     vial_diameter_mm: float = 20.0
@@ -98,10 +89,6 @@ class SimConfig:
         v[K.REST_STEPS] = max(1, round(self.rest_time / self.dt))
         v[K.BOWL_A] = bowl_a
         v[K.BOWL_C] = bowl_c
-        v[K.SLEEP_SPEED] = self.sleep_speed
-        v[K.SLEEP_STEPS] = max(1, round(self.sleep_time / self.dt)) if self.sleep_speed > 0 else 1 << 30
-        v[K.WAKE_ACCEL] = self.wake_accel
-        v[K.WAKE_PUSH] = self.wake_push
         return v
 
     def replace(self, **changes: Any) -> SimConfig:
@@ -113,7 +100,7 @@ class SimConfig:
 
 FIDELITIES: dict[str, SimConfig] = {
     "low": SimConfig(),
-    "high": SimConfig(dt=1.0 / 2000.0, iterations=3, vial=True),
+    "high": SimConfig(dt=1.0 / 2000.0, iterations=4, vial=True),
 }
 
 

@@ -26,8 +26,8 @@ THETA, OMEGA, ALPHA, SHIFT, SHIFT_V, SHIFT_A = range(6)
 MU_S, MU_K, COHESION, COHESION_RANGE, WALL_MU_S, WALL_MU_K, DAMPING = range(7)
 # indices into the solver settings vector
 DT, ITERATIONS, SOR, SHOCK, RADIUS, SKIN, GRAVITY, TIP_X, REMOVE_MARGIN, SCENE_HALF, REST_SPEED, REST_STEPS, \
-    BOWL_A, BOWL_C, SLEEP_SPEED, SLEEP_STEPS, WAKE_ACCEL, WAKE_PUSH = range(18)
-N_SETTINGS = 18
+    BOWL_A, BOWL_C = range(14)
+N_SETTINGS = 14
 
 
 def _build_neighbours_impl(pos, state, cutoff, nbr, nbr_count):
@@ -87,21 +87,16 @@ def _build_neighbours_impl(pos, state, cutoff, nbr, nbr_count):
                         dx = pos[i, 0] - pos[j, 0]
                         dy = pos[i, 1] - pos[j, 1]
                         dz = pos[i, 2] - pos[j, 2]
-                        if dx * dx + dy * dy + dz * dz < cutoff2 and k < max_nbr:
-                            nbr[i, k] = j
-                            k += 1
+                        if dx * dx + dy * dy + dz * dz < cutoff2:
+                            if k < max_nbr:
+                                nbr[i, k] = j
+                            k += 1  # may exceed the capacity: the caller checks for overflow
         nbr_count[i] = k
 
 
 def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, grid, origin, spacing, nbr,
-                       nbr_count, build_pos, calm, sleep_accel, settle, step_offset):
+                       nbr_count, build_pos, settle, step_offset):
     """Advance the particles through ``schedule.shape[0]`` substeps.
-
-    Sleeping: a particle slower than ``SLEEP_SPEED`` for ``SLEEP_STEPS`` substeps stops being integrated
-    (``calm[i]`` counts those substeps) and acts as a fixed obstacle in the tool frame. It wakes when the
-    effective acceleration at it differs by more than ``WAKE_ACCEL`` from when it fell asleep (an incline
-    or a shake changes it), or when an awake neighbour pushes it deeper than ``WAKE_PUSH``; so a pile
-    never stays frozen once its load changes.
 
     :param removal: (n, 7) rows [substep, world x, y, z, world vx, vy, vz] written when a particle leaves.
     :param settle: stop early once every particle in the scene has stayed slower than the rest speed
@@ -128,16 +123,12 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
     big_a = settings[BOWL_A]
     big_c = settings[BOWL_C]
     cutoff = d0 + coh_range + skin
-    sleep_speed = settings[SLEEP_SPEED]
-    sleep_steps = int(settings[SLEEP_STEPS])
-    wake_accel = settings[WAKE_ACCEL]
-    wake_push = settings[WAKE_PUSH]
+    max_nbr = nbr.shape[1]
     pred = np.empty_like(pos)
     delta = np.zeros_like(pos)
     inv_mass = np.ones(n)
-    wall_value = np.empty(n)  # tool SDF at the predicted position, linearised during the iterations
+    wall_value = np.zeros(n)  # tool SDF at the predicted position, linearised during the iterations
     wall_normal = np.empty((n, 3))
-    woken = np.zeros(n, dtype=np.bool_)
     rest_count = 0
     n_sub = schedule.shape[0]
     for s in range(n_sub):
@@ -149,7 +140,7 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
         # shock propagation: heavier particles lower down along the effective gravity
         gnorm = math.sqrt(gx * gx + gz * gz)
         ux, uz = -gx / gnorm, -gz / gnorm  # "up"
-        # ---- predict (sleeping particles stay where they are unless the load on them changed)
+        # ---- predict
         for i in prange(n):
             if state[i] != IN_SCENE:
                 continue
@@ -157,35 +148,22 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
             rz = pos[i, 2]
             ax = gx - shift_a - alpha * rz + omega * omega * rx - 2.0 * omega * vel[i, 2]
             az = gz + alpha * rx + omega * omega * rz + 2.0 * omega * vel[i, 0]
-            asleep = calm[i] >= sleep_steps
-            if asleep:
-                ex, ez = ax - sleep_accel[i, 0], az - sleep_accel[i, 2]
-                if woken[i] or ex * ex + ez * ez > wake_accel * wake_accel:
-                    calm[i] = 0
-                    asleep = False
-            woken[i] = False
-            if asleep:
-                vel[i, 0] = vel[i, 1] = vel[i, 2] = 0.0
-                pred[i, 0], pred[i, 1], pred[i, 2] = pos[i, 0], pos[i, 1], pos[i, 2]
-            else:
-                vx = (vel[i, 0] + ax * dt) * damping
-                vy = vel[i, 1] * damping
-                vz = (vel[i, 2] + az * dt) * damping
-                # no particle may cross more than half its radius per substep near the thin tool walls
-                wall, _, _, _ = sample_sdf(grid, origin, spacing, pos[i, 0], pos[i, 1], pos[i, 2])
-                if wall < 1.0:
-                    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-                    limit = 0.5 * r / dt
-                    if speed > limit:
-                        scale = limit / speed
-                        vx *= scale
-                        vy *= scale
-                        vz *= scale
-                vel[i, 0], vel[i, 1], vel[i, 2] = vx, vy, vz
-                pred[i, 0] = pos[i, 0] + vx * dt
-                pred[i, 1] = pos[i, 1] + vy * dt
-                pred[i, 2] = pos[i, 2] + vz * dt
-                sleep_accel[i, 0], sleep_accel[i, 1], sleep_accel[i, 2] = ax, 0.0, az
+            vx = (vel[i, 0] + ax * dt) * damping
+            vy = vel[i, 1] * damping
+            vz = (vel[i, 2] + az * dt) * damping
+            # no particle may cross more than half its radius per substep near the thin tool walls
+            if wall_value[i] < 1.0:
+                speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+                limit = 0.5 * r / dt
+                if speed > limit:
+                    scale = limit / speed
+                    vx *= scale
+                    vy *= scale
+                    vz *= scale
+            vel[i, 0], vel[i, 1], vel[i, 2] = vx, vy, vz
+            pred[i, 0] = pos[i, 0] + vx * dt
+            pred[i, 1] = pos[i, 1] + vy * dt
+            pred[i, 2] = pos[i, 2] + vz * dt
             wall, wx, wy, wz = sample_sdf(grid, origin, spacing, pred[i, 0], pred[i, 1], pred[i, 2])
             wn = math.sqrt(wx * wx + wy * wy + wz * wz)
             wall_value[i] = wall
@@ -193,10 +171,7 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
                 wall_normal[i, 0], wall_normal[i, 1], wall_normal[i, 2] = wx / wn, wy / wn, wz / wn
             else:
                 wall_normal[i, 0], wall_normal[i, 1], wall_normal[i, 2] = 0.0, 0.0, 1.0
-            if shock > 0.0:
-                inv_mass[i] = 0.0 if asleep else math.exp(shock * (pred[i, 0] * ux + pred[i, 2] * uz))
-            else:
-                inv_mass[i] = 0.0 if asleep else 1.0
+            inv_mass[i] = math.exp(shock * (pred[i, 0] * ux + pred[i, 2] * uz)) if shock > 0.0 else 1.0
         # ---- neighbour lists by displacement since the last build
         moved = 0.0
         for i in range(n):
@@ -209,15 +184,15 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
             _build_neighbours(pred, state, cutoff, nbr, nbr_count)
             for i in range(n):
                 build_pos[i, 0], build_pos[i, 1], build_pos[i, 2] = pred[i, 0], pred[i, 1], pred[i, 2]
-        # ---- constraint iterations (Jacobi with over-relaxation); sleeping particles are fixed
+        # ---- constraint iterations (Jacobi with over-relaxation)
         for _ in range(iters):
             for i in prange(n):
                 delta[i, 0] = delta[i, 1] = delta[i, 2] = 0.0
-                if state[i] != IN_SCENE or inv_mass[i] == 0.0:
+                if state[i] != IN_SCENE:
                     continue
                 sx = sy = sz = 0.0
                 count = 0
-                for k in range(nbr_count[i]):
+                for k in range(min(nbr_count[i], max_nbr)):
                     j = nbr[i, k]
                     if state[j] != IN_SCENE:
                         continue
@@ -233,8 +208,6 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
                     share = inv_mass[i] / (inv_mass[i] + inv_mass[j])
                     if dist < d0:
                         pen = d0 - dist
-                        if inv_mass[j] == 0.0 and pen > wake_push:
-                            woken[j] = True  # read at the next substep's predict
                         sx += share * pen * nx
                         sy += share * pen * ny
                         sz += share * pen * nz
@@ -262,7 +235,7 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
                     delta[i, 1] = sor * sy / count
                     delta[i, 2] = sor * sz / count
             for i in prange(n):
-                if state[i] != IN_SCENE or inv_mass[i] == 0.0:
+                if state[i] != IN_SCENE:
                     continue
                 px = pred[i, 0] + delta[i, 0]
                 py = pred[i, 1] + delta[i, 1]
@@ -297,15 +270,12 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
         for i in prange(n):
             if state[i] != IN_SCENE:
                 continue
-            if inv_mass[i] == 0.0:
-                continue  # asleep: at rest in the tool, cannot leave
             vx = (pred[i, 0] - pos[i, 0]) / dt
             vy = (pred[i, 1] - pos[i, 1]) / dt
             vz = (pred[i, 2] - pos[i, 2]) / dt
             vel[i, 0], vel[i, 1], vel[i, 2] = vx, vy, vz
             pos[i, 0], pos[i, 1], pos[i, 2] = pred[i, 0], pred[i, 1], pred[i, 2]
             speed2 = vx * vx + vy * vy + vz * vz
-            calm[i] = calm[i] + 1 if speed2 < sleep_speed * sleep_speed else 0
             rx = pos[i, 0] - tip
             zw = -st * rx + ct * pos[i, 2] - st * shift
             far = abs(pos[i, 0]) > half or abs(pos[i, 1]) > half or abs(pos[i, 2]) > half

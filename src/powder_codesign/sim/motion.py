@@ -20,10 +20,10 @@ class MotionConfig:
     :param settle_time: longest wait for the powder to come to rest after a step (s).
     """
 
-    incline_time: float = 0.15
-    retract_time: float = 0.08
+    incline_time: float = 0.1
+    retract_time: float = 0.05
     return_time: float = 0.03
-    settle_time: float = 0.4
+    settle_time: float = 0.3
 
 
 def _cosine_ramp(n: int, dt: float, start: float, end: float) -> np.ndarray:

@@ -43,8 +43,6 @@ class ParticleSystem:
         self.nbr = np.zeros((n, self.config.max_neighbours), dtype=np.int64)
         self.nbr_count = np.zeros(n, dtype=np.int64)
         self.build_pos = np.full((n, 3), 1e9)
-        self.calm = np.zeros(n, dtype=np.int64)
-        self.sleep_accel = np.zeros((n, 3))
         self.substep = 0
         self.pitch = 0.0
 
@@ -55,10 +53,12 @@ class ParticleSystem:
             return 0
         done = K.run_substeps(self.pos, self.vel, self.state, self.removal, np.ascontiguousarray(schedule),
                               self.settings, self.material, self.grid.values, self.grid.origin,
-                              self.grid.spacing, self.nbr, self.nbr_count, self.build_pos, self.calm,
-                              self.sleep_accel, settle, self.substep)
+                              self.grid.spacing, self.nbr, self.nbr_count, self.build_pos, settle, self.substep)
         self.substep += done
         self.pitch = float(schedule[done - 1, K.THETA])
+        if self.nbr_count.max(initial=0) > self.config.max_neighbours:
+            raise RuntimeError(f"neighbour lists overflowed ({self.nbr_count.max()} > max_neighbours="
+                               f"{self.config.max_neighbours}): particles overlap far too much; lower dt")
         return done
 
     @property
