@@ -72,8 +72,9 @@ class SimConfig:
         if self.dt > self.radius_mm / 100.0:
             raise ValueError(f"dt: {self.dt} s is too large for radius {self.radius_mm} mm (≤ radius/100 s)")
 
-    def settings_vector(self, bowl_a: float, bowl_c: float, tip_x: float) -> np.ndarray:
-        """The kernel's settings array for a tool with outer semi-axes (bowl_a, bowl_c) and tip at tip_x."""
+    def settings_vector(self, bowl_a: float, bowl_c: float, tip_x: float, bowl_b: float | None = None) -> np.ndarray:
+        """The kernel's settings array for a tool with outer semi-axes (bowl_a, bowl_b, bowl_c) and tip at
+        tip_x (bowl_b defaults to bowl_a)."""
         v = np.zeros(K.N_SETTINGS)
         v[K.DT] = self.dt
         v[K.ITERATIONS] = self.iterations
@@ -88,6 +89,7 @@ class SimConfig:
         v[K.REST_SPEED] = self.rest_speed
         v[K.REST_STEPS] = max(1, round(self.rest_time / self.dt))
         v[K.BOWL_A] = bowl_a
+        v[K.BOWL_B] = bowl_a if bowl_b is None else bowl_b
         v[K.BOWL_C] = bowl_c
         return v
 
@@ -98,9 +100,13 @@ class SimConfig:
         return asdict(self)
 
 
+# Both fidelities share the solver's substep and iteration count: PBD friction depends on both, so a
+# material calibrated at one setting flows differently at another (measured: the same powder and script
+# dispensed 7.2 mg at 1 ms / 3 iterations and 1.7 mg at 0.5 ms / 4 iterations). High fidelity adds the
+# bench (vial, balance, spillage) and waits longer for the powder to come to rest.
 FIDELITIES: dict[str, SimConfig] = {
     "low": SimConfig(),
-    "high": SimConfig(dt=1.0 / 2000.0, iterations=4, vial=True),
+    "high": SimConfig(vial=True, rest_speed=2.0, rest_time=0.05),
 }
 
 

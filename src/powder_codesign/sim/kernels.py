@@ -26,8 +26,8 @@ THETA, OMEGA, ALPHA, SHIFT, SHIFT_V, SHIFT_A = range(6)
 MU_S, MU_K, COHESION, COHESION_RANGE, WALL_MU_S, WALL_MU_K, DAMPING = range(7)
 # indices into the solver settings vector
 DT, ITERATIONS, SOR, SHOCK, RADIUS, SKIN, GRAVITY, TIP_X, REMOVE_MARGIN, SCENE_HALF, REST_SPEED, REST_STEPS, \
-    BOWL_A, BOWL_C = range(14)
-N_SETTINGS = 14
+    BOWL_A, BOWL_B, BOWL_C = range(15)
+N_SETTINGS = 15
 
 
 def _build_neighbours_impl(pos, state, cutoff, nbr, nbr_count):
@@ -121,6 +121,7 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
     rest_speed = settings[REST_SPEED]
     rest_needed = int(settings[REST_STEPS])
     big_a = settings[BOWL_A]
+    big_b = settings[BOWL_B]
     big_c = settings[BOWL_C]
     cutoff = d0 + coh_range + skin
     max_nbr = nbr.shape[1]
@@ -279,7 +280,12 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
             rx = pos[i, 0] - tip
             zw = -st * rx + ct * pos[i, 2] - st * shift
             far = abs(pos[i, 0]) > half or abs(pos[i, 1]) > half or abs(pos[i, 2]) > half
-            if zw < z_low or far:
+            # in free fall clear of the tool: below the rim, outside the bowl, away from any wall and
+            # falling — nothing but the vial lies below, so it has left (no need to follow its fall)
+            falling = -st * (vx + omega * pos[i, 2]) + ct * (vz - omega * rx) - st * shift_v < 0.0
+            clear = (pos[i, 2] < 0.0 and wall_value[i] > 3.0 * r and falling
+                     and (pos[i, 0] / big_a) ** 2 + (pos[i, 1] / big_b) ** 2 + (pos[i, 2] / big_c) ** 2 > 1.0)
+            if zw < z_low or far or clear:
                 state[i] = LOST if far else DISPENSED
                 # world position and velocity (rigid-body velocity of the frame plus the relative one)
                 xw = ct * rx + st * pos[i, 2] + ct * shift
@@ -306,3 +312,5 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
 
 _build_neighbours = njit(cache=True, error_model="numpy")(_build_neighbours_impl)
 run_substeps = njit(cache=True, error_model="numpy")(_run_substeps_impl)
+# the same kernel with its per-particle loops spread over numba's threads (Jacobi: identical results)
+run_substeps_parallel = njit(cache=True, parallel=True, error_model="numpy")(_run_substeps_impl)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from powder_codesign.sim import kernels as K
@@ -18,14 +19,21 @@ class ParticleSystem:
     :param pivot_x: x of the pitch axis (the frame may pitch about (pivot_x, ·, 0)).
     :param body_a: half extent (mm) of the body along x, for the "has left it" test.
     :param body_c: half extent (mm) of the body along z (the test is ``world z < −body − margin``).
+    :param body_b: half extent (mm) of the body along y (default: body_a); a particle below z = 0 outside
+        the ellipsoid (body_a, body_b, body_c), clear of the collider and falling has left too.
+    :param threads: numba threads for the per-particle loops (1: the serial kernel). Results are the
+        same for any thread count.
     """
 
     def __init__(self, grid: SdfGrid, config: SimConfig, pivot_x: float = 0.0, body_a: float = 1.0,
-                 body_c: float = 1.0):
+                 body_c: float = 1.0, threads: int = 1, body_b: float | None = None):
+        if not (isinstance(threads, int) and threads >= 1):
+            raise ValueError(f"threads: {threads!r} must be an integer ≥ 1")
+        self.threads = threads
         self.grid = grid
         self.config = config
         self.pivot_x = pivot_x
-        self.settings = config.settings_vector(body_a, body_c, pivot_x)
+        self.settings = config.settings_vector(body_a, body_c, pivot_x, bowl_b=body_b)
         self.pos = np.zeros((0, 3))
         self.state = np.zeros(0, dtype=np.int8)
         self.substep = 0
@@ -51,7 +59,11 @@ class ParticleSystem:
         the particles are at rest. Returns the number of substeps run."""
         if len(schedule) == 0 or len(self.pos) == 0:
             return 0
-        done = K.run_substeps(self.pos, self.vel, self.state, self.removal, np.ascontiguousarray(schedule),
+        kernel = K.run_substeps
+        if self.threads > 1:
+            numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
+            kernel = K.run_substeps_parallel
+        done = kernel(self.pos, self.vel, self.state, self.removal, np.ascontiguousarray(schedule),
                               self.settings, self.material, self.grid.values, self.grid.origin,
                               self.grid.spacing, self.nbr, self.nbr_count, self.build_pos, settle, self.substep)
         self.substep += done

@@ -47,13 +47,15 @@ class PowderSim(ParticleSystem):
     :param config: solver and bench settings (``fidelity_config('low' | 'high')``).
     :param motion_config: timing of incline, shake and settling.
     :param seed: seed of the balance noise.
+    :param threads: numba threads for the solver (results do not depend on it).
     """
 
     def __init__(self, design: ToolDesign, config: SimConfig, motion_config: motion.MotionConfig | None = None,
-                 seed: int | None = None):
-        a, _, c = design.semi_axes
+                 seed: int | None = None, threads: int = 1):
+        a, b, c = design.semi_axes
         t = design.geometry.t
-        super().__init__(_grid_for(design), config, pivot_x=a, body_a=a + t, body_c=c + t)
+        super().__init__(_grid_for(design), config, pivot_x=a, body_a=a + t, body_c=c + t, threads=threads,
+                         body_b=b + t)
         self.design = design
         self.motion = motion_config or motion.MotionConfig()
         self.rng = np.random.default_rng(seed)

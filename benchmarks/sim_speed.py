@@ -1,0 +1,79 @@
+"""Simulator speed: wall time per 10-step episode in both fidelities, particle-substeps per second, at
+the default load and at half and double the particle count, with 1 and 2 threads; and the overlap in
+the settled bed.
+
+    .venv/bin/python benchmarks/sim_speed.py [--repeats 3] [--design standard]
+
+Prints a Markdown table (medians over the repeats). The first run of each kernel compiles it (numba
+caches the result), so a warm-up episode runs before timing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from powder_codesign import ToolDesign
+from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config
+from powder_codesign.sim.loading import settled_bed
+
+# A mid-range powder, fixed here so that the benchmark does not move when the library is recalibrated.
+POWDER = ParticleParams(friction_static=0.2, friction_dynamic=0.16, wall_friction_static=0.2,
+                        wall_friction_dynamic=0.16)
+ACTIONS = [(4.0, 2.0)] * 10  # incline 4°, shake 2 mm, ten times
+DEFAULT_PARTICLES = 1000  # 50 mg at 0.05 mg per particle, the middle of the 40–60 mg load
+
+
+def overlap(positions: np.ndarray, radius: float) -> tuple[float, float]:
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(positions).query_pairs(2 * radius, output_type="ndarray")
+    gap = np.linalg.norm(positions[pairs[:, 0]] - positions[pairs[:, 1]], axis=1)
+    ov = (2 * radius - gap) / (2 * radius)
+    return float(ov.mean()), float(ov.max())
+
+
+def episode(design: ToolDesign, fidelity: str, bed: np.ndarray, threads: int) -> tuple[float, int, float]:
+    """Wall time, particle-substeps and dispensed mass of one scripted episode."""
+    sim = PowderSim(design, fidelity_config(fidelity), seed=0, threads=threads)
+    sim.load(bed, POWDER)
+    work = 0
+    start = time.perf_counter()
+    for incline, shake in ACTIONS:
+        before = sim.substep
+        in_scene = int(sim.in_scene.sum())
+        result = sim.step(incline, shake)
+        work += (sim.substep - before) * in_scene  # an upper bound: particles leave during the step
+    return time.perf_counter() - start, work, result.dispensed_mg
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--design", default="standard")
+    args = parser.parse_args()
+    design = ToolDesign.preset(args.design)
+    low = fidelity_config("low")
+    print(f"design {design.key}, radius {low.radius_mm} mm, {low.particle_mass_mg} mg/particle, "
+          f"medians of {args.repeats}\n")
+    print("| particles | mass mg | fidelity | threads | episode s | M particle-substeps/s | dispensed mg |"
+          " bed overlap mean / max |")
+    print("|---|---|---|---|---|---|---|---|")
+    for n in (DEFAULT_PARTICLES // 2, DEFAULT_PARTICLES, DEFAULT_PARTICLES * 2):
+        bed = settled_bed(design, POWDER, n, low)
+        mean, worst = overlap(bed, low.radius_mm)
+        for fidelity in ("low", "high"):
+            for threads in (1, 2):
+                episode(design, fidelity, bed, threads)  # warm-up (compilation, caches)
+                runs = [episode(design, fidelity, bed, threads) for _ in range(args.repeats)]
+                wall = statistics.median(r[0] for r in runs)
+                rate = statistics.median(r[1] / r[0] for r in runs) / 1e6
+                print(f"| {n} | {n * low.particle_mass_mg:.0f} | {fidelity} | {threads} | {wall:.2f} | "
+                      f"{rate:.2f} | {runs[0][2]:.1f} | {100 * mean:.2f} % / {100 * worst:.1f} % |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
