@@ -1,4 +1,5 @@
-"""Deployment on the real set-up: the balance (Sartorius SBI driver and a simulated balance)."""
+"""Deployment on the real set-up: the balance (Sartorius SBI driver and a simulated balance) and the robot
+(interface with safety limits and the simulated digital twin)."""
 
 from powder_codesign.deploy.balance import (
     Balance,
@@ -10,8 +11,10 @@ from powder_codesign.deploy.balance import (
     BalanceTimeout,
     Reading,
 )
+from powder_codesign.deploy.robot import Robot, RobotDisconnected, RobotError, RobotLimitError, RobotLimits
 from powder_codesign.deploy.sartorius import SartoriusBalance, SartoriusConfig
 from powder_codesign.deploy.sim_balance import SimulatedSartorius
+from powder_codesign.deploy.sim_robot import SimulatedRobot
 
 __all__ = [
     "Balance",
@@ -22,7 +25,13 @@ __all__ = [
     "BalanceProtocolError",
     "BalanceTimeout",
     "Reading",
+    "Robot",
+    "RobotDisconnected",
+    "RobotError",
+    "RobotLimitError",
+    "RobotLimits",
     "SartoriusBalance",
     "SartoriusConfig",
+    "SimulatedRobot",
     "SimulatedSartorius",
 ]
