@@ -1,0 +1,95 @@
+"""Angle-of-repose test (SPEC §2.1): the fit on synthetic cones, determinism, and the heap's response to
+friction and cohesion at production settings (small, fast heaps)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from powder_codesign.sim.aor import AorSetup, fit_heap_angle, measure_aor, pedestal_grid, plot_heap
+from powder_codesign.sim.calibrate import params_from_unit, select_sets
+from powder_codesign.sim.materials import ParticleParams
+
+SMALL = AorSetup(pedestal_radius=2.0, batch=40, max_particles=700)
+
+
+def cone_cloud(angle_deg: float, radius: float, n: int, rng: np.random.Generator) -> np.ndarray:
+    """*n* points uniform in a cone of base *radius* and slope *angle_deg* standing on z = 0, and as many on
+    its surface (a heap's surface is covered with particles)."""
+    h = radius * math.tan(math.radians(angle_deg))
+    rho = radius * np.sqrt(rng.uniform(size=4 * n))
+    phi = rng.uniform(0, 2 * math.pi, size=4 * n)
+    z = rng.uniform(0, h, size=4 * n)
+    keep = z <= h * (1 - rho / radius)
+    rho, phi, z = rho[keep][:n], phi[keep][:n], z[keep][:n]
+    srho, sphi = radius * np.sqrt(rng.uniform(size=n)), rng.uniform(0, 2 * math.pi, size=n)
+    rho, phi = np.r_[rho, srho], np.r_[phi, sphi]
+    z = np.r_[z, h * (1 - srho / radius)]
+    return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
+
+
+@pytest.mark.parametrize("angle", [25.0, 33.0, 41.0, 51.0])
+def test_fit_recovers_the_angle_of_a_synthetic_cone(angle):
+    cloud = cone_cloud(angle, 2.5, 20_000, np.random.default_rng(int(angle)))
+    fit = fit_heap_angle(cloud, 2.5)
+    assert fit.angle_deg == pytest.approx(angle, abs=1.0)
+    assert fit.flank_angle_deg == pytest.approx(angle, abs=1.5)
+    # outliers (stray particles on the flank and beside the pedestal) barely move it
+    stray = np.random.default_rng(1).uniform([-3, -3, 0], [3, 3, 0.5], size=(200, 3))
+    assert fit_heap_angle(np.concatenate([cloud, stray]), 2.5).angle_deg == pytest.approx(angle, abs=1.0)
+
+
+def test_fit_rejects_an_empty_pedestal():
+    with pytest.raises(ValueError, match="positions"):
+        fit_heap_angle(np.array([[5.0, 0.0, 0.2], [0.0, 0.0, -1.0]]), 2.5)
+
+
+def test_pedestal_grid_is_a_rough_cylinder():
+    grid = pedestal_grid(2.5, 1.0, 0.18)
+    assert grid.values.dtype == np.float32
+    centre = np.round((np.array([0.0, 0.0, -0.5]) - grid.origin) / grid.spacing).astype(int)
+    assert grid.values[tuple(centre)] < 0  # inside
+    assert grid.values.min() < 0 < grid.values.max()
+    with pytest.raises(ValueError, match="pedestal_radius"):
+        AorSetup(pedestal_radius=-1.0)
+
+
+def test_aor_is_deterministic_for_a_seed(tmp_path):
+    params = ParticleParams(friction_static=0.5, friction_dynamic=0.4)
+    a = measure_aor(params, seed=3, setup=SMALL)
+    b = measure_aor(params, seed=3, setup=SMALL)
+    c = measure_aor(params, seed=4, setup=SMALL)
+    assert a == b and np.array_equal(a.positions, b.positions)
+    assert not np.array_equal(a.positions, c.positions)
+    assert plot_heap(a, tmp_path / "heap.png").stat().st_size > 1000
+
+
+def mean_aor(params: ParticleParams, seeds=(0, 1)) -> float:
+    return float(np.mean([measure_aor(params, seed=s, setup=SMALL).angle_deg for s in seeds]))
+
+
+def test_aor_rises_with_friction():
+    low = mean_aor(ParticleParams(friction_static=0.02, friction_dynamic=0.016))
+    high = mean_aor(ParticleParams(friction_static=1.0, friction_dynamic=0.8))
+    assert high > low + 4.0
+
+
+def test_aor_rises_with_cohesion():
+    dry = mean_aor(ParticleParams(friction_static=0.3, friction_dynamic=0.24))
+    sticky = mean_aor(ParticleParams(friction_static=0.3, friction_dynamic=0.24, cohesion=0.8))
+    assert sticky > dry + 4.0
+
+
+def test_unit_cube_maps_onto_the_bounds_and_selection_is_distinct():
+    lo, hi = params_from_unit(np.zeros(3)), params_from_unit(np.ones(3))
+    assert lo.friction_static == pytest.approx(0.02) and hi.friction_static == pytest.approx(2.0)
+    assert lo.cohesion == 0.0 and hi.cohesion == 1.0
+    assert hi.friction_dynamic == pytest.approx(0.8 * hi.friction_static)
+    from powder_codesign.sim.calibrate import Evaluation
+
+    u = [(0.5, 0.5, 0.5), (0.51, 0.5, 0.5), (0.2, 0.2, 0.2), (0.9, 0.1, 0.4)]
+    history = [Evaluation(x, params_from_unit(np.array(x)), 0, a) for x, a in zip(u, [30.0, 30.1, 33.0, 45.0])]
+    chosen = select_sets(history, 30.0, 3)
+    assert [e.aor_deg for e in chosen] == [30.0, 33.0, 45.0]  # the near-duplicate is skipped
