@@ -12,9 +12,11 @@ import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from types import TracebackType
 from typing import Any, TypeVar
+
+from powder_codesign.utils.config import from_mapping
 
 #: Slack (degrees or mm) for floating-point round-off when a command is compared with a limit.
 TOLERANCE = 1e-9
@@ -78,13 +80,7 @@ class RobotLimits:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RobotLimits:
         """Limits from a mapping (a config file section); unknown keys are an error, missing ones default."""
-        if not isinstance(data, Mapping):
-            raise ValueError(f"robot limits: expected a mapping, got {type(data).__name__}")
-        allowed = {f.name for f in fields(cls)}
-        unknown = set(data) - allowed
-        if unknown:
-            raise ValueError(f"robot limits: unknown field(s) {sorted(unknown)}; allowed are {sorted(allowed)}")
-        return cls(**data)
+        return from_mapping(cls, data, "robot limits")
 
 
 class RobotError(Exception):

@@ -8,7 +8,7 @@ import math
 import threading
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import serial
@@ -23,6 +23,7 @@ from powder_codesign.deploy.balance import (
     Reading,
 )
 from powder_codesign.deploy.mass_units import check_unit
+from powder_codesign.utils.config import from_mapping
 
 try:
     import termios
@@ -107,15 +108,7 @@ class SartoriusConfig:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SartoriusConfig:
         """Settings from a mapping (a config file section); unknown keys are an error."""
-        if not isinstance(data, Mapping):
-            raise ValueError(f"balance: expected a mapping, got {type(data).__name__}")
-        allowed = {f.name for f in fields(cls)}
-        unknown = set(data) - allowed
-        if unknown:
-            raise ValueError(f"balance: unknown field(s) {sorted(unknown)}; allowed are {sorted(allowed)}")
-        if "port" not in data:
-            raise ValueError("balance: missing field 'port'")
-        return cls(**data)
+        return from_mapping(cls, data, "balance", required=("port",))
 
 
 class SartoriusBalance(Balance):
