@@ -251,5 +251,5 @@ def test_config_from_dict() -> None:
     assert SartoriusConfig.from_dict({"port": "COM3", "baudrate": 1200}).baudrate == 1200
     with pytest.raises(ValueError, match=r"balance: unknown field\(s\) \['baud'\]; allowed are"):
         SartoriusConfig.from_dict({"port": "COM3", "baud": 1200})
-    with pytest.raises(ValueError, match="balance: missing field 'port'"):
+    with pytest.raises(ValueError, match=r"balance: missing field\(s\) \['port'\]"):
         SartoriusConfig.from_dict({})
