@@ -10,6 +10,8 @@ from powder_codesign import __version__
 from powder_codesign.cli.common import run_cli
 from powder_codesign.cli.demo import demo
 from powder_codesign.cli.design import design
+from powder_codesign.cli.simulate import simulate
+from powder_codesign.cli.train import evaluate_command, train_command
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -23,6 +25,9 @@ def cli() -> None:
 
 cli.add_command(design)
 cli.add_command(demo)
+cli.add_command(simulate)
+cli.add_command(train_command)
+cli.add_command(evaluate_command)
 
 
 def main(argv: list[str] | None = None) -> None:

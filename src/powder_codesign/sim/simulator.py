@@ -105,6 +105,12 @@ class PowderSim(ParticleSystem):
         self.incline(incline_deg)
         self.shake(shake_mm)
         self.hold(self.motion.settle_time, settle=True)
+        return self.result(self.wait_for_balance(), self.substep - start)
+
+    def wait_for_balance(self) -> float:
+        """High fidelity: let the clock run (the powder is at rest) until the last particle has landed and
+        the reading has settled to half the readability, at most ``max_balance_wait``. Returns the time to
+        read the balance at (now, in low fidelity)."""
         observe_at = self.time
         if self.config.vial:
             last = max(self.balance.times, default=0.0)
@@ -113,7 +119,7 @@ class PowderSim(ParticleSystem):
             wait = min(wait, self.config.max_balance_wait)
             observe_at += wait
             self.substep += round(wait / self.config.dt)
-        return self.result(observe_at, self.substep - start)
+        return observe_at
 
     # ------------------------------------------------------------------------------ accounting
     def _account_departures(self) -> None:

@@ -1,0 +1,125 @@
+"""``powder-codesign simulate``: a scripted rollout of the powder simulator, with an animation and the
+dispensed-mass curve."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import click
+
+from powder_codesign.cli.common import JSON_OPTION, design_options, emit, progress, resolve_design
+from powder_codesign.sim.materials import ParticleParams, get_material, load_library
+from powder_codesign.sim.rollout import DEFAULT_ACTIONS, parse_actions, rollout, summary
+from powder_codesign.utils.io import atomic_write_json
+
+DYNAMIC_RATIO = 0.8  # dynamic / static friction of --friction (as the defaults' 0.5 / 0.6, rounded)
+DEFAULT_MATERIAL = "sand"
+
+
+def _actions_text(actions: tuple[tuple[float, float], ...]) -> str:
+    return ";".join(f"{i:g},{s:g}" for i, s in actions)
+
+
+def particle_params(material: str | None, parameter_set: int, friction: float | None, cohesion: float | None,
+                    library: Path | None) -> tuple[ParticleParams, str | None]:
+    """The particle parameters the options ask for, and the material's name (None for explicit ones)."""
+    if friction is not None or cohesion is not None:
+        if material is not None:
+            raise click.UsageError("--material cannot be combined with --friction/--cohesion")
+        base = ParticleParams()
+        f = base.friction_static if friction is None else friction
+        return ParticleParams(friction_static=f, friction_dynamic=DYNAMIC_RATIO * f, wall_friction_static=f,
+                              wall_friction_dynamic=DYNAMIC_RATIO * f,
+                              cohesion=base.cohesion if cohesion is None else cohesion), None
+    name = material or DEFAULT_MATERIAL
+    try:
+        chosen = get_material(name, load_library(library))
+    except FileNotFoundError as exc:
+        raise click.UsageError(f"--material {name}: {exc}, or give --friction/--cohesion instead") from None
+    if not chosen.parameter_sets:
+        raise ValueError(f"material: {name!r} has no calibrated parameter sets; run 'powder-codesign materials "
+                         "calibrate' or give --friction/--cohesion")
+    if not 0 <= parameter_set < len(chosen.parameter_sets):
+        raise click.BadParameter(f"{parameter_set} is not a parameter set of {name!r}; choose 0–"
+                                 f"{len(chosen.parameter_sets) - 1}", param_hint="--parameter-set")
+    return chosen.parameter_sets[parameter_set], name
+
+
+def _human(r: dict[str, Any]) -> str:
+    lines = [f"design      {r['design']}",
+             f"powder      {r['material'] or 'explicit parameters'} ({r['n_particles']} particles, "
+             f"{r['load_mg']:g} mg), {r['fidelity']} fidelity"]
+    for i, s in enumerate(r["steps"], start=1):
+        lines.append(f"step {i:>2}     pitch {s['pitch_deg']:5.1f}°  dispensed {s['dispensed_mg']:6.2f} mg  "
+                     f"reading {s['reading_mg']:6.2f} mg  spilled {s['spilled_mg']:5.2f} mg  t {s['time_s']:5.2f} s")
+    for kind, path in r["files"].items():
+        lines.append(f"{kind:<11} {path}")
+    return "\n".join(lines)
+
+
+@click.command()
+@design_options
+@click.option("--material", default=None, metavar="NAME",
+              help=f"A powder of the material library (default {DEFAULT_MATERIAL}); see 'materials list'.")
+@click.option("--parameter-set", type=int, default=0, show_default=True,
+              help="Which of the material's calibrated parameter sets to use.")
+@click.option("--library", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Material library file (default: the one shipped with the package).")
+@click.option("--friction", type=float, default=None,
+              help="Explicit particle friction (static; dynamic = 0.8×; the same against the tool) instead of a "
+              "material.")
+@click.option("--cohesion", type=float, default=None,
+              help="Explicit particle cohesion in [0, 1] instead of a material.")
+@click.option("--fidelity", type=click.Choice(["low", "high"]), default="low", show_default=True,
+              help="low: training simulator; high: vial on a balance.")
+@click.option("--actions", default=_actions_text(DEFAULT_ACTIONS), show_default=True,
+              help="Per step 'incline_deg,shake_mm', steps separated by ';'.")
+@click.option("--particles", type=int, default=None,
+              help="Particles in the initial load (default: 50 mg in the standard tool, scaled by capacity).")
+@click.option("--frames-per-step", type=int, default=4, show_default=True,
+              help="Instants recorded per step (1: only the ends of the steps, exactly as an episode).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the load and the balance noise.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("out/simulate"),
+              show_default=True, help="Folder for rollout.gif, mass.csv, mass.png and summary.json.")
+@click.option("--gif/--no-gif", default=True, show_default=True, help="Write the animation.")
+@click.option("--fps", type=float, default=8.0, show_default=True, help="Frames per second of the animation.")
+@click.option("--top-view/--no-top-view", default=True, show_default=True, help="Add the top view to the frames.")
+@JSON_OPTION
+def simulate(preset: str | None, depth: float | None, width: float | None, spikes: str | None, material: str | None,
+             parameter_set: int, library: Path | None, friction: float | None, cohesion: float | None, fidelity: str,
+             actions: str, particles: int | None, frames_per_step: int, seed: int, out: Path, gif: bool, fps: float,
+             top_view: bool, as_json: bool) -> None:
+    """Run the powder simulator through scripted actions; write the mass curve and an animation."""
+    design = resolve_design(preset, depth, width, spikes)
+    steps = parse_actions(actions)
+    if particles is not None and particles < 1:
+        raise click.BadParameter(f"{particles} must be ≥ 1", param_hint="--particles")
+    if fps <= 0:
+        raise click.BadParameter(f"{fps} must be > 0", param_hint="--fps")
+    params, name = particle_params(material, parameter_set, friction, cohesion, library)
+    progress(f"simulating {design.key} with {name or 'explicit parameters'}, {fidelity} fidelity, "
+             f"{len(steps)} steps")
+    clock = time.perf_counter()
+
+    def on_step(i: int, result) -> None:
+        progress(f"step {i}/{len(steps)}: pitch {result.pitch_deg:.1f}°, dispensed {result.dispensed_mg:.2f} mg, "
+                 f"reading {result.reading_mg:.2f} mg ({time.perf_counter() - clock:.1f} s)")
+
+    ro = rollout(design, params, steps, fidelity, particles, frames_per_step, seed, on_step=on_step)
+    title = f"{design.key} · {name or 'friction ' + format(params.friction_static, 'g')} · {fidelity} fidelity"
+    files = {"csv": str(ro.write_csv(out / "mass.csv")), "png": str(ro.write_plot(out / "mass.png", title))}
+    render_s = 0.0
+    if gif:
+        progress(f"rendering {len(ro.snapshots)} frames")
+        start = time.perf_counter()
+        files["gif"] = str(ro.write_gif(out / "rollout.gif", fps=fps, top=top_view, title=title))
+        render_s = time.perf_counter() - start
+    files["json"] = str(out / "summary.json")
+    result = summary(ro)
+    result.update(material=name, parameter_set=parameter_set if name else None, params=asdict(params),
+                  render_wall_s=render_s, files=files)
+    atomic_write_json(out / "summary.json", result)
+    emit(result, as_json, _human)

@@ -1,0 +1,126 @@
+"""``powder-codesign train`` and ``powder-codesign evaluate`` (SPEC §4)."""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+from typing import Any
+
+import click
+
+from powder_codesign.cli.common import JSON_OPTION, design_options, emit, progress, resolve_design
+from powder_codesign.train import ScriptedController, TrainingRun, evaluate
+from powder_codesign.utils.io import atomic_write_json, atomic_write_text
+
+FIDELITY = click.Choice(["low", "high"])
+
+
+def _env_kwargs(materials: str | None, target_mg: float, load_mg: str | None) -> dict[str, Any]:
+    kwargs: dict[str, Any] = {"target_mg": target_mg}
+    if materials:
+        kwargs["materials"] = [m.strip() for m in materials.split(",") if m.strip()]
+    if load_mg:
+        try:
+            lo, hi = (float(v) for v in load_mg.split(","))
+        except ValueError:
+            raise click.BadParameter(f"{load_mg!r} must be 'LOW,HIGH' in mg", param_hint="--load-mg") from None
+        kwargs["load_mg"] = (lo, hi)
+    return kwargs
+
+
+ENV_OPTIONS = [
+    click.option("--materials", default=None, metavar="A,B",
+                 help="Materials drawn per episode (default: sand, salt, sugar, semolina)."),
+    click.option("--target-mg", type=float, default=15.0, show_default=True, help="Target dose in mg."),
+    click.option("--load-mg", default=None, metavar="LOW,HIGH",
+                 help="Initial load of the standard tool in mg (default 40,60; scaled with capacity)."),
+]
+
+
+def env_options(func):
+    for option in reversed(ENV_OPTIONS):
+        func = option(func)
+    return func
+
+
+@click.command("train")
+@design_options
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of networks and environment.")
+@click.option("--episodes", type=click.IntRange(min=1), default=330, show_default=True,
+              help="Total training budget in episodes (a run resumes up to it).")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/train"),
+              show_default=True, help="Root folder of training runs.")
+@click.option("--fidelity", type=FIDELITY, default="low", show_default=True, help="Training fidelity.")
+@click.option("--warm-start", "warm_start", type=click.Path(exists=True, file_okay=False, path_type=Path),
+              default=None, help="Folder of a trained run whose networks start this one.")
+@click.option("--checkpoint-every", type=click.IntRange(min=1), default=50, show_default=True,
+              help="Episodes between checkpoints.")
+@env_options
+@JSON_OPTION
+def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, warm_start, checkpoint_every,
+                  materials, target_mg, load_mg, as_json) -> None:
+    """Train (or resume) SAC for one design and seed; progress and error on stderr."""
+    design = resolve_design(preset, depth, width, spikes)
+    kwargs = _env_kwargs(materials, target_mg, load_mg)
+    run = TrainingRun(out, design, seed, fidelity=fidelity, env_kwargs=kwargs, checkpoint_every=checkpoint_every)
+    donor = None
+    if warm_start is not None:
+        donor = _run_from_folder(warm_start)
+    state = run.train(episodes, warm_start=donor)
+    state["folder"] = str(run.folder)
+    emit(state, as_json, lambda s: f"{s['key']} seed {s['seed']}: {s['episodes']} episodes, "
+                                   f"{s['transitions']} transitions in {s['folder']}")
+
+
+def _run_from_folder(folder: Path) -> TrainingRun:
+    """The TrainingRun stored in *folder* (``<root>/<key>/seed-<n>``)."""
+    from powder_codesign.morphology import ToolDesign
+    from powder_codesign.train import checkpoint
+
+    state = checkpoint.read(folder)
+    if state is None:
+        raise click.BadParameter(f"{folder} holds no training checkpoint", param_hint="--run/--warm-start")
+    return TrainingRun(folder.parent.parent, ToolDesign.from_dict(state["design"]), state["seed"],
+                       fidelity=state["fidelity"], env_kwargs=state.get("env_kwargs"))
+
+
+@click.command("evaluate")
+@click.option("--run", "run_folder", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
+              help="Folder of a trained run (<root>/<key>/seed-<n>).")
+@click.option("--baseline", is_flag=True, help="Evaluate the scripted baseline controller instead.")
+@design_options
+@click.option("--fidelity", type=FIDELITY, default="low", show_default=True, help="Evaluation fidelity.")
+@click.option("--episodes-per-material", type=click.IntRange(min=1), default=10, show_default=True,
+              help="Episodes E per material.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the evaluation episodes.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Folder for evaluation.json and errors.csv.")
+@env_options
+@JSON_OPTION
+def evaluate_command(run_folder, baseline, preset, depth, width, spikes, fidelity, episodes_per_material, seed,
+                     out, materials, target_mg, load_mg, as_json) -> None:
+    """Evaluate a trained policy (or the scripted baseline): final error per material, and the score L."""
+    if (run_folder is None) == (not baseline):
+        raise click.UsageError("give exactly one of --run FOLDER or --baseline")
+    if run_folder is not None:
+        run = _run_from_folder(run_folder)
+        design, controller, label = run.design, run.controller(), str(run_folder)
+    else:
+        design, controller, label = resolve_design(preset, depth, width, spikes), ScriptedController(), "baseline"
+    progress(f"evaluating {label} on {design.key} ({fidelity} fidelity)")
+    result = evaluate(controller, design, fidelity, episodes_per_material=episodes_per_material, seed=seed,
+                      **_env_kwargs(materials, target_mg, load_mg))
+    summary = result.to_dict() | {"controller": label}
+    if out is not None:
+        atomic_write_json(out / "evaluation.json", summary)
+        text = io.StringIO()
+        writer = csv.writer(text)
+        writer.writerow(["material", "episode", "error_mg", "spilled_mg"])
+        for material, errors in result.errors.items():
+            for i, (e, s) in enumerate(zip(errors, result.spilled[material])):
+                writer.writerow([material, i, e, s])
+        atomic_write_text(out / "errors.csv", text.getvalue())
+    emit(summary, as_json, lambda s: "\n".join(
+        [f"{m:<20} {v['mean_mg']:6.2f} ± {v['std_mg']:.2f} mg" for m, v in s["per_material"].items()]
+        + [f"{'L (score)':<20} {s['score_mg']:6.2f} mg"]))

@@ -1,0 +1,60 @@
+"""The task's configuration: actions, load, targets and materials (SPEC §3)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from powder_codesign.sim.materials import IN_DISTRIBUTION_AOR
+
+IN_DISTRIBUTION = ("sand", "salt", "sugar", "semolina")
+OUT_OF_DISTRIBUTION = ("sodium_bicarbonate", "pectin", "flour")
+assert len(IN_DISTRIBUTION) == len(IN_DISTRIBUTION_AOR)
+
+
+def _range(value: float | Sequence[float], field_name: str, lo: float, hi: float) -> tuple[float, float]:
+    """A (low, high) range from a number or a pair, within [lo, hi]."""
+    pair = (float(value), float(value)) if isinstance(value, (int, float)) else tuple(float(v) for v in value)
+    if len(pair) != 2 or not (lo <= pair[0] <= pair[1] <= hi):
+        raise ValueError(f"{field_name}: {value!r} must be a number or a (low, high) pair within [{lo}, {hi}]")
+    return pair  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """The weighing task.
+
+    :param target_mg: target dose (mg), or a (low, high) range drawn uniformly per episode.
+    :param load_mg: the initial load of the *standard* tool (mg), drawn uniformly per episode; a design
+        carries this times capacity(design) / capacity(standard).
+    :param materials: materials drawn uniformly per episode (default: the four in-distribution powders).
+    :param steps: steps per episode T.
+    :param max_incline_deg: pitch change at action +1 (degrees; the action range is symmetric).
+    :param max_shake_mm: retraction at shake action +1 (mm); action −1 is no shake.
+    """
+
+    target_mg: float | tuple[float, float] = 15.0
+    load_mg: float | tuple[float, float] = (40.0, 60.0)
+    materials: tuple[str, ...] = field(default=IN_DISTRIBUTION)
+    steps: int = 10
+    max_incline_deg: float = 3.0
+    max_shake_mm: float = 3.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "target_mg", _range(self.target_mg, "target_mg", 0.1, 1000.0))
+        object.__setattr__(self, "load_mg", _range(self.load_mg, "load_mg", 0.5, 5000.0))
+        if isinstance(self.materials, str):
+            object.__setattr__(self, "materials", (self.materials,))
+        object.__setattr__(self, "materials", tuple(self.materials))
+        if not self.materials:
+            raise ValueError("materials: at least one material is required")
+        if not (isinstance(self.steps, int) and self.steps >= 1):
+            raise ValueError(f"steps: {self.steps!r} must be an integer ≥ 1")
+        for name in ("max_incline_deg", "max_shake_mm"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: {getattr(self, name)!r} must be positive")
+
+    @property
+    def target_scale(self) -> float:
+        """Mass (mg) that the observation scales to 1: the largest target."""
+        return self.target_mg[1]  # type: ignore[index]

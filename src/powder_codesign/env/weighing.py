@@ -1,0 +1,157 @@
+"""`PowderWeighingEnv`: dispense a target mass of powder with incline and shake actions (SPEC §3)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from powder_codesign.env.task import TaskConfig
+from powder_codesign.morphology import ToolDesign
+from powder_codesign.sim import PowderSim, fidelity_config
+from powder_codesign.sim.loading import settled_bed
+from powder_codesign.sim.materials import Material, load_library
+from powder_codesign.sim.simulator import MAX_PITCH_DEG, StepResult
+
+
+class PowderWeighingEnv(gym.Env):
+    """Weigh out a dose with a loaded tool held above the vial.
+
+    Observation (float32, order 1): (w_current, w_target) / the largest target, and pitch / 45°.
+    ``w_current`` is the dispensed mass (low fidelity) or the balance reading (high fidelity).
+    Action in [−1, 1]² (values outside are clipped): ``a[0]`` changes the pitch by ``a[0] × 3°`` (tip
+    down positive, pitch kept in [0°, 45°]); ``a[1]`` sets the shake's retraction ``(a[1] + 1) / 2 × 3 mm``.
+    Each step inclines, shakes once and waits for the powder to settle. Reward
+    R_t = (Δ_{t−1} − Δ_t) / w_target with Δ_t = |w_target − w_t|, Δ_0 = w_target, so the return is
+    1 − Δ_T / w_target. The episode ends (``terminated``) after T = 10 steps: the task is over then.
+
+    :param design: a :class:`ToolDesign` or a preset name.
+    :param fidelity: ``"low"`` (training) or ``"high"`` (the bench's digital twin).
+    :param materials: material names drawn per episode (default: sand, salt, sugar, semolina).
+    :param target_mg: target dose in mg, or a (low, high) range.
+    :param load_mg: load of the standard tool in mg (scaled with the design's capacity), or a range.
+    :param render_mode: ``None`` or ``"rgb_array"``.
+    :param library: materials by name (default: the shipped calibrated library).
+    :param threads: solver threads.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(self, design: ToolDesign | str = "standard", fidelity: str = "low",
+                 materials: Sequence[str] | None = None, target_mg: float | tuple[float, float] = 15.0,
+                 load_mg: float | tuple[float, float] = (40.0, 60.0), render_mode: str | None = None,
+                 library: dict[str, Material] | None = None, threads: int = 1, task: TaskConfig | None = None):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: {render_mode!r} is not supported; use None or 'rgb_array'")
+        self.design = ToolDesign.preset(design) if isinstance(design, str) else design
+        if not isinstance(self.design, ToolDesign):
+            raise ValueError(f"design: {design!r} must be a ToolDesign or a preset name")
+        self.fidelity = fidelity
+        self.config = fidelity_config(fidelity)
+        if task is None:
+            task = TaskConfig(target_mg=target_mg, load_mg=load_mg,
+                              **({} if materials is None else {"materials": tuple(materials)}))
+        self.task = task
+        self.library = library if library is not None else load_library()
+        unknown = [m for m in task.materials if m not in self.library]
+        if unknown:
+            raise ValueError(f"materials: {unknown} not in the library; choose from {', '.join(self.library)}")
+        self.render_mode = render_mode
+        self.threads = threads
+        scale = self.design.capacity() / ToolDesign().capacity()
+        mass = self.config.particle_mass_mg
+        self.particle_range = (max(1, round(task.load_mg[0] * scale / mass)),  # type: ignore[index]
+                               max(1, round(task.load_mg[1] * scale / mass)))  # type: ignore[index]
+        self.observation_space = spaces.Box(low=np.array([0.0, 0.0, 0.0], dtype=np.float32),
+                                            high=np.array([10.0, 10.0, 1.0], dtype=np.float32), dtype=np.float32)
+        self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
+        self.sim: PowderSim | None = None
+        self._beds: dict[tuple[str, int], np.ndarray] = {}
+
+    # ------------------------------------------------------------------------------ episode
+    def _bed(self, material: Material, index: int) -> np.ndarray:
+        """The settled bed of the largest load for this material and parameter set (cached)."""
+        key = (material.name, index)
+        if key not in self._beds:
+            self._beds[key] = settled_bed(self.design, material.parameter_sets[index], self.particle_range[1],
+                                          fidelity_config("low"))
+        return self._beds[key]
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Draw a material, a parameter set, a target and a load; start with the level, loaded tool.
+
+        ``options`` may fix ``material`` (name), ``parameter_set`` (index), ``target_mg`` or ``n_particles``.
+        """
+        super().reset(seed=seed)
+        options = options or {}
+        rng = self.np_random
+        name = options.get("material") or self.task.materials[int(rng.integers(len(self.task.materials)))]
+        material = self.library.get(name, None)
+        if material is None:
+            raise ValueError(f"material: {name!r} is not in the library")
+        index = options.get("parameter_set")
+        index = int(rng.integers(len(material.parameter_sets))) if index is None else int(index)
+        lo, hi = self.task.target_mg  # type: ignore[misc]
+        self.target = float(options.get("target_mg", rng.uniform(lo, hi) if hi > lo else lo))
+        n = int(options.get("n_particles", rng.integers(self.particle_range[0], self.particle_range[1] + 1)))
+        bed = self._bed(material, index)
+        if not 1 <= n <= len(bed):
+            raise ValueError(f"n_particles: {n} must be in [1, {len(bed)}]")
+        lowest = bed[np.argsort(bed[:, 2], kind="stable")[:n]]  # the rest of a settled bed stays at rest
+        self.sim = PowderSim(self.design, self.config, seed=int(rng.integers(2**31)), threads=self.threads)
+        self.sim.load(lowest, material.parameter_sets[index])
+        self.material, self.parameter_set = material, index
+        self.steps_done = 0
+        self.error = self.target  # Δ_0
+        self.last = self.sim.result()
+        return self._observation(0.0), self._info(self.last)
+
+    def step(self, action):
+        if self.sim is None:
+            raise RuntimeError("step() before reset()")
+        if self.steps_done >= self.task.steps:
+            raise RuntimeError(f"the episode is over after {self.task.steps} steps; call reset()")
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
+        incline = float(a[0]) * self.task.max_incline_deg
+        shake = (float(a[1]) + 1.0) / 2.0 * self.task.max_shake_mm
+        result = self.sim.step(incline, shake)
+        self.steps_done += 1
+        weight = result.reading_mg
+        error = abs(self.target - weight)
+        reward = (self.error - error) / self.target
+        self.error = error
+        self.last = result
+        terminated = self.steps_done >= self.task.steps
+        return self._observation(weight), float(reward), terminated, False, self._info(result)
+
+    # ------------------------------------------------------------------------------ views
+    def _observation(self, weight: float) -> np.ndarray:
+        obs = np.array([weight / self.task.target_scale, self.target / self.task.target_scale,
+                        math.degrees(self.sim.pitch) / MAX_PITCH_DEG], dtype=np.float32)
+        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+
+    def _info(self, result: StepResult) -> dict[str, Any]:
+        return {
+            "dispensed_mg": result.dispensed_mg,
+            "reading_mg": result.reading_mg,
+            "error_mg": abs(self.target - result.reading_mg),
+            "spilled_mg": result.spilled_mg,
+            "in_tool_mg": result.in_tool_mg,
+            "material": self.material.name,
+            "aor_deg": self.material.aor_deg,
+            "parameter_set": self.parameter_set,
+            "target_mg": self.target,
+            "pitch_deg": result.pitch_deg,
+            "step": self.steps_done,
+        }
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self.sim is None:
+            return None
+        from powder_codesign.sim.render import render_rgb
+
+        return render_rgb(self.sim, reading_mg=self.last.reading_mg)

@@ -1,0 +1,299 @@
+"""Scripted rollouts: step a :class:`PowderSim` through fixed actions from a settled load, recording the
+dispensed-mass curve (at the end of every step and at instants within it) and frames to render."""
+
+from __future__ import annotations
+
+import io
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from powder_codesign.morphology import ToolDesign
+from powder_codesign.sim import kernels as K
+from powder_codesign.sim import motion
+from powder_codesign.sim.config import SimConfig, fidelity_config
+from powder_codesign.sim.loading import settled_bed
+from powder_codesign.sim.materials import ParticleParams
+from powder_codesign.sim.render import FrameRenderer, Snapshot, write_gif
+from powder_codesign.sim.simulator import MAX_PITCH_DEG, PowderSim, StepResult
+from powder_codesign.utils.io import atomic_write_bytes, atomic_write_text
+
+LOAD_MG = 50.0  # the middle of the default 40–60 mg load of the standard tool (SPEC §3)
+MAX_SHAKE_MM = 3.0
+# tilt towards the rim in larger steps, then shake harder while tilting on: pitch 5° … 40°
+DEFAULT_ACTIONS: tuple[tuple[float, float], ...] = (
+    (5.0, 1.0), (5.0, 1.0), (5.0, 2.0), (5.0, 2.0), (4.0, 3.0),
+    (4.0, 3.0), (3.0, 3.0), (3.0, 3.0), (3.0, 3.0), (3.0, 3.0),
+)
+CSV_FIELDS = ("step", "phase", "time_s", "dispensed_mg", "reading_mg", "spilled_mg", "in_tool_mg", "pitch_deg",
+              "shift_mm")
+
+
+def default_particles(design: ToolDesign, config: SimConfig) -> int:
+    """The 50 mg load of the standard tool, scaled by the design's capacity (SPEC §3)."""
+    scale = design.capacity() / ToolDesign().capacity()
+    return max(1, round(LOAD_MG * scale / config.particle_mass_mg))
+
+
+def parse_actions(text: str) -> tuple[tuple[float, float], ...]:
+    """Actions from ``"3,2;3,2;…"``: per step the incline (degrees, tip down positive) and the shake (mm)."""
+    steps = [s.strip() for s in text.split(";") if s.strip()]
+    if not steps:
+        raise ValueError(f"actions: {text!r} has no steps; give 'incline_deg,shake_mm' per step, e.g. '3,2;3,2'")
+    actions = []
+    for i, step in enumerate(steps):
+        parts = [p for p in step.replace(",", " ").split() if p]
+        try:
+            incline, shake = (float(p) for p in parts) if len(parts) == 2 else (None, None)
+        except ValueError:
+            incline = shake = None
+        if incline is None or shake is None:
+            raise ValueError(f"actions[{i}]: {step!r} is not 'incline_deg,shake_mm' (two numbers)")
+        actions.append((incline, shake))
+    return check_actions(actions)
+
+
+def check_actions(actions: Sequence[Sequence[float]]) -> tuple[tuple[float, float], ...]:
+    """*actions* as a tuple of (incline_deg, shake_mm), each within the primitives' ranges."""
+    out = []
+    for i, action in enumerate(actions):
+        if len(action) != 2:
+            raise ValueError(f"actions[{i}]: {action!r} must be (incline_deg, shake_mm)")
+        incline, shake = float(action[0]), float(action[1])
+        if not (math.isfinite(incline) and abs(incline) <= MAX_PITCH_DEG):
+            raise ValueError(f"actions[{i}]: incline {incline} is outside [−{MAX_PITCH_DEG:g}, {MAX_PITCH_DEG:g}]°")
+        if not (math.isfinite(shake) and 0.0 <= shake <= MAX_SHAKE_MM):
+            raise ValueError(f"actions[{i}]: shake {shake} is outside [0, {MAX_SHAKE_MM:g}] mm")
+        out.append((incline, shake))
+    if not out:
+        raise ValueError("actions: none given; a rollout needs at least one step")
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class CurvePoint:
+    """The masses at one recorded instant (mg, s, degrees, mm).
+
+    :param step: the step the instant belongs to (0: the start).
+    :param phase: ``start``, ``during`` (within a step) or ``end`` (the step's :class:`StepResult`).
+    """
+
+    step: int
+    phase: str
+    time_s: float
+    dispensed_mg: float
+    reading_mg: float
+    spilled_mg: float
+    in_tool_mg: float
+    pitch_deg: float
+    shift_mm: float
+
+
+@dataclass(frozen=True, eq=False)
+class Rollout:
+    """A finished rollout: its setting, the step results, the mass curve and one snapshot per instant."""
+
+    design: ToolDesign
+    params: ParticleParams
+    config: SimConfig
+    fidelity: str
+    n_particles: int
+    seed: int
+    actions: tuple[tuple[float, float], ...]
+    results: tuple[StepResult, ...]
+    curve: tuple[CurvePoint, ...]
+    snapshots: tuple[Snapshot, ...]
+    wall_s: float
+
+    def csv_text(self) -> str:
+        """The curve as CSV, one row per instant (``phase == "end"`` rows are the step results)."""
+        lines = [",".join(CSV_FIELDS)]
+        for p in self.curve:
+            row = asdict(p)
+            lines.append(",".join(v if isinstance(v, str) else f"{v:.10g}" for v in (row[f] for f in CSV_FIELDS)))
+        return "\n".join(lines) + "\n"
+
+    def write_csv(self, path: str | Path) -> Path:
+        return atomic_write_text(Path(path), self.csv_text())
+
+    def plot_png(self, title: str | None = None, dpi: int = 110) -> bytes:
+        """PNG of the dispensed mass (and, in high fidelity, the reading and the spillage) against time,
+        with the pitch on a second axis and the step ends marked."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        t = np.array([p.time_s for p in self.curve])
+        ends = [p for p in self.curve if p.phase == "end"]
+        fig = Figure(figsize=(7.0, 3.8), dpi=dpi)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot(111)
+        ax.plot(t, [p.dispensed_mg for p in self.curve], color="tab:orange", lw=1.8,
+                label="in vial" if self.config.vial else "dispensed")
+        ax.plot([p.time_s for p in ends], [p.dispensed_mg for p in ends], "o", color="tab:orange", ms=4)
+        if self.config.vial:
+            ax.step(t, [p.reading_mg for p in self.curve], where="post", color="tab:blue", lw=1.2,
+                    label="balance reading")
+            ax.plot(t, [p.spilled_mg for p in self.curve], color="tab:red", lw=1.2, label="spilled")
+        for p in ends:
+            ax.axvline(p.time_s, color="0.85", lw=0.6, zorder=0)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("mass (mg)")
+        ax.set_xlim(0.0, max(float(t.max()), 1e-3))
+        ax.set_ylim(bottom=0.0, top=max(1.0, 1.1 * max(max(p.dispensed_mg, p.reading_mg, p.spilled_mg)
+                                                          for p in self.curve)))
+        pitch = ax.twinx()
+        pitch.plot(t, [p.pitch_deg for p in self.curve], color="0.45", lw=1.0, ls="--", label="pitch")
+        pitch.set_ylabel("pitch (°)", color="0.35")
+        pitch.set_ylim(0.0, MAX_PITCH_DEG + 2)
+        handles = ax.get_legend_handles_labels()[0] + pitch.get_legend_handles_labels()[0]
+        ax.legend(handles=handles, loc="upper left", fontsize=8, frameon=False)
+        ax.set_title(title or self.describe(), fontsize=9)
+        fig.tight_layout()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png")
+        return buf.getvalue()
+
+    def write_plot(self, path: str | Path, title: str | None = None) -> Path:
+        return atomic_write_bytes(Path(path), self.plot_png(title))
+
+    def describe(self) -> str:
+        return (f"{self.design.key}, {self.fidelity} fidelity, {self.n_particles} particles "
+                f"({self.n_particles * self.config.particle_mass_mg:g} mg)")
+
+    def frames(self, top: bool = True, title: str | None = None) -> list[np.ndarray]:
+        """One RGB frame per recorded instant."""
+        renderer = FrameRenderer(self.design, self.config, top=top, title=title or self.describe())
+        return [renderer.render(s) for s in self.snapshots]
+
+    def write_gif(self, path: str | Path, fps: float = 8.0, top: bool = True, title: str | None = None) -> Path:
+        """An animated GIF of the rollout, one frame per recorded instant."""
+        return write_gif(path, self.frames(top=top, title=title), fps=fps)
+
+
+def _instant(sim: PowderSim, step: int, phase: str, shift: float, result: StepResult | None = None
+             ) -> tuple[CurvePoint, Snapshot]:
+    snap = Snapshot.capture(sim, shift, None if result is None else result.reading_mg)
+    if result is not None:
+        point = CurvePoint(step, phase, result.time_s, result.dispensed_mg, result.reading_mg, result.spilled_mg,
+                           result.in_tool_mg, result.pitch_deg, 0.0)
+    else:
+        in_tool = float(sim.in_scene.sum()) * sim.config.particle_mass_mg
+        point = CurvePoint(step, phase, sim.time, snap.dispensed_mg, snap.reading_mg, snap.spilled_mg, in_tool,
+                           math.degrees(sim.pitch), shift)
+    return point, snap
+
+
+def _step_in_pieces(sim: PowderSim, incline_deg: float, shake_mm: float, pieces: int,
+                    record: Callable[[float], None]) -> StepResult:
+    """:meth:`PowderSim.step`, with the step's nominal duration cut into *pieces* and *record(shift)*
+    called at each cut. Incline, shake and settling are the same primitives, but the kernel restarts
+    its rest counter at every cut, so the result may differ slightly from an uncut step."""
+    start = sim.substep
+    dt, timing = sim.config.dt, sim.motion
+    target = float(np.clip(math.degrees(sim.pitch) + incline_deg, 0.0, MAX_PITCH_DEG))
+    inclines = abs(target - math.degrees(sim.pitch)) >= 1e-9
+    # phase lengths in substeps, as the primitives make them (a schedule's length does not depend on θ)
+    lengths = [len(motion.incline(0.0, 0.0, timing.incline_time, dt)) if inclines else 0,
+               len(motion.shake(0.0, 1.0, timing.retract_time, timing.return_time, dt)) if shake_mm > 0 else 0,
+               len(motion.hold(0.0, timing.settle_time, dt))]
+    total = sum(lengths)
+    cuts = sorted({round(j * total / pieces) for j in range(1, pieces)} - {0, total})
+    offset = 0
+    for phase, length in enumerate(lengths):
+        if length == 0:
+            continue
+        # built when the previous phase is done, from the pitch it left, as PowderSim.step does
+        if phase == 0:
+            sched = motion.incline(sim.pitch, math.radians(target), timing.incline_time, dt)
+        elif phase == 1:
+            sched = motion.shake(sim.pitch, shake_mm, timing.retract_time, timing.return_time, dt)
+        else:
+            sched = motion.hold(sim.pitch, timing.settle_time, dt)
+        bounds = sorted({c - offset for c in cuts if offset < c <= offset + length} | {length})
+        done_at = 0
+        for bound in bounds:
+            ran = sim.run(sched[done_at:bound], settle=phase == 2)
+            rested = ran < bound - done_at
+            done_at = bound
+            if rested:
+                break
+            if offset + bound in cuts:
+                record(float(sched[bound - 1, K.SHIFT]))
+        offset += length
+    # the balance: as PowderSim.step, wait (bounded) for the reading to settle, without moving powder
+    return sim.result(sim.wait_for_balance(), sim.substep - start)
+
+
+def rollout(design: ToolDesign, material_params: ParticleParams, actions: Sequence[Sequence[float]] = DEFAULT_ACTIONS,
+            fidelity: str = "low", n_particles: int | None = None, frames_per_step: int = 1, seed: int = 0,
+            on_step: Callable[[int, StepResult], None] | None = None) -> Rollout:
+    """Step a simulator loaded with *n_particles* settled particles (default: the 50 mg load scaled by
+    capacity) through *actions* ((incline_deg, shake_mm) per step), recording *frames_per_step* instants
+    per step: with 1, the end of each step, exactly :meth:`PowderSim.step`; with more, also instants at
+    equal fractions of the step's nominal duration (see :func:`_step_in_pieces`). *on_step(i, result)*
+    is called after each step (for progress)."""
+    if not isinstance(design, ToolDesign):
+        raise ValueError(f"design: {design!r} must be a ToolDesign")
+    if not isinstance(material_params, ParticleParams):
+        raise ValueError(f"material_params: {material_params!r} must be ParticleParams")
+    config = fidelity_config(fidelity)
+    actions = check_actions(actions)
+    n = default_particles(design, config) if n_particles is None else n_particles
+    if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1):
+        raise ValueError(f"n_particles: {n_particles!r} must be an integer ≥ 1")
+    if not (isinstance(frames_per_step, (int, np.integer)) and 1 <= frames_per_step <= 50):
+        raise ValueError(f"frames_per_step: {frames_per_step!r} must be an integer in [1, 50]")
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
+        raise ValueError(f"seed: {seed!r} must be an integer")
+
+    clock = time.perf_counter()
+    sim = PowderSim(design, config, seed=seed)
+    # the load is settled at the training (low) fidelity's settings, as for every episode
+    sim.load(settled_bed(design, material_params, int(n), fidelity_config("low"), seed=seed), material_params)
+    curve, snaps, results = [], [], []
+
+    def add(point: CurvePoint, snap: Snapshot) -> None:
+        curve.append(point)
+        snaps.append(snap)
+
+    add(*_instant(sim, 0, "start", 0.0))
+    for i, (incline, shake) in enumerate(actions, start=1):
+        if frames_per_step == 1:
+            result = sim.step(incline, shake)
+        else:
+            result = _step_in_pieces(sim, incline, shake, int(frames_per_step),
+                                     lambda shift, i=i: add(*_instant(sim, i, "during", shift)))
+        results.append(result)
+        add(*_instant(sim, i, "end", 0.0, result))
+        if on_step is not None:
+            on_step(i, result)
+    return Rollout(design, material_params, config, fidelity, int(n), int(seed), actions, tuple(results),
+                   tuple(curve), tuple(snaps), time.perf_counter() - clock)
+
+
+def summary(ro: Rollout) -> dict[str, Any]:
+    """Figures of a rollout for JSON output."""
+    final = ro.results[-1]
+    return {
+        "design": ro.design.key,
+        "design_params": ro.design.to_dict(),
+        "fidelity": ro.fidelity,
+        "params": asdict(ro.params),
+        "n_particles": ro.n_particles,
+        "load_mg": ro.n_particles * ro.config.particle_mass_mg,
+        "seed": ro.seed,
+        "actions": [list(a) for a in ro.actions],
+        "steps": [asdict(r) for r in ro.results],
+        "dispensed_mg": final.dispensed_mg,
+        "reading_mg": final.reading_mg,
+        "spilled_mg": final.spilled_mg,
+        "in_tool_mg": final.in_tool_mg,
+        "sim_time_s": final.time_s,
+        "instants": len(ro.curve),
+        "simulate_wall_s": ro.wall_s,
+    }

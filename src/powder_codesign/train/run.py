@@ -1,0 +1,236 @@
+"""A training run: SAC on one design and seed, checkpointed atomically, resumable to a larger budget and
+warm-startable from another design's policy (SPEC §4).
+
+Folder layout (``<root>/<design key>/seed-<seed>/``): ``model.zip`` (networks and optimisers),
+``replay_buffer.pkl``, ``curve.csv`` (final error of every episode), ``checkpoint.json`` (manifest with
+hashes and the run's state, written last) and ``tb/`` (TensorBoard).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from powder_codesign.env import ENV_ID
+from powder_codesign.morphology import ToolDesign
+from powder_codesign.train import checkpoint
+from powder_codesign.train.checkpoint import CheckpointError
+from powder_codesign.utils.io import atomic_write_text
+
+STEPS_PER_EPISODE = 10
+
+
+@dataclass(frozen=True)
+class SACSettings:
+    """SAC hyperparameters (Stable-Baselines3 names; defaults are SB3's except where noted).
+
+    :param net_arch: hidden layers of actor and critics.
+    :param learning_rate: Adam step size.
+    :param batch_size: minibatch size.
+    :param gradient_steps: gradient steps per environment step.
+    :param learning_starts_episodes: random-action episodes before learning starts (SB3: 100 steps).
+    :param gamma: discount.
+    :param tau: target-network averaging.
+    :param torch_threads: PyTorch CPU threads (1: reproducible and, at these sizes, fastest).
+    """
+
+    net_arch: tuple[int, ...] = (256, 256)
+    learning_rate: float = 3e-4
+    batch_size: int = 256
+    gradient_steps: int = 1
+    learning_starts_episodes: int = 10
+    gamma: float = 0.99
+    tau: float = 0.005
+    torch_threads: int = 1
+
+    def __post_init__(self) -> None:
+        if not self.net_arch or any(int(n) < 1 for n in self.net_arch):
+            raise ValueError(f"net_arch: {self.net_arch!r} must be positive layer widths")
+        for name in ("learning_rate", "batch_size", "gradient_steps", "torch_threads"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: {getattr(self, name)!r} must be positive")
+
+
+@dataclass
+class _Progress:
+    """Per-episode bookkeeping shared with the SB3 callback."""
+
+    episodes: int
+    budget: int
+    errors: list[tuple[int, str, float]] = field(default_factory=list)
+    started: float = field(default_factory=time.monotonic)
+
+
+def _callback(progress: _Progress, label: str, show: bool):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class EpisodeLogger(BaseCallback):
+        """Records each episode's final error (learning curve, TensorBoard) and prints progress."""
+
+        def _on_step(self) -> bool:
+            for done, info in zip(self.locals["dones"], self.locals["infos"]):
+                if not done:
+                    continue
+                progress.episodes += 1
+                error = float(info["error_mg"])
+                progress.errors.append((progress.episodes, info["material"], error))
+                self.logger.record("weighing/error_mg", error)
+                self.logger.record("weighing/episodes", progress.episodes)
+                recent = [e for _, _, e in progress.errors[-20:]]
+                if show and (progress.episodes % 10 == 0 or progress.episodes == progress.budget):
+                    rate = len(progress.errors) / max(time.monotonic() - progress.started, 1e-9)
+                    print(f"[{label}] episode {progress.episodes}/{progress.budget}  error (last 20) "
+                          f"{np.mean(recent):.2f} mg  {rate:.2f} episodes/s", file=sys.stderr, flush=True)
+            return True
+
+    return EpisodeLogger()
+
+
+class TrainingRun:
+    """SAC for one (design, seed).
+
+    :param root: folder of all runs; this run lives in ``root/<design key>/seed-<seed>``.
+    :param design: the tool.
+    :param seed: seed of the networks, the environment and the exploration.
+    :param fidelity: environment fidelity used for training.
+    :param env_kwargs: more ``gymnasium.make`` arguments (``materials``, ``target_mg``, ``load_mg``).
+    :param settings: SAC hyperparameters.
+    :param checkpoint_every: episodes between checkpoints.
+    """
+
+    def __init__(self, root: str | Path, design: ToolDesign | str, seed: int = 0, fidelity: str = "low",
+                 env_kwargs: dict[str, Any] | None = None, settings: SACSettings | None = None,
+                 checkpoint_every: int = 50):
+        self.design = ToolDesign.preset(design) if isinstance(design, str) else design
+        self.seed = int(seed)
+        self.folder = Path(root) / self.design.key / f"seed-{self.seed}"
+        self.fidelity = fidelity
+        self.env_kwargs = dict(env_kwargs or {})
+        self.settings = settings or SACSettings()
+        if checkpoint_every < 1:
+            raise ValueError(f"checkpoint_every: {checkpoint_every} must be ≥ 1")
+        self.checkpoint_every = checkpoint_every
+
+    # ------------------------------------------------------------------------------ state
+    def state(self) -> dict[str, Any] | None:
+        """The verified checkpoint state, or ``None`` before the first checkpoint."""
+        return checkpoint.read(self.folder)
+
+    @property
+    def episodes(self) -> int:
+        state = self.state()
+        return 0 if state is None else int(state["episodes"])
+
+    def make_env(self) -> gym.Env:
+        return gym.make(ENV_ID, design=self.design, fidelity=self.fidelity, **self.env_kwargs)
+
+    def _new_model(self, env: gym.Env):
+        from stable_baselines3 import SAC
+
+        s = self.settings
+        return SAC("MlpPolicy", env, learning_rate=s.learning_rate, batch_size=s.batch_size,
+                   gradient_steps=s.gradient_steps, learning_starts=s.learning_starts_episodes * STEPS_PER_EPISODE,
+                   gamma=s.gamma, tau=s.tau, policy_kwargs={"net_arch": list(s.net_arch)}, seed=self.seed,
+                   device="cpu", tensorboard_log=str(self.folder / "tb"), verbose=0)
+
+    def load_model(self, env: gym.Env | None = None):
+        """The checkpointed SAC model (verified against the manifest)."""
+        from stable_baselines3 import SAC
+
+        if self.state() is None:
+            raise CheckpointError(f"{self.folder}: no checkpoint to load")
+        return SAC.load(self.folder / "model.zip", env=env, device="cpu")
+
+    def controller(self) -> Callable[[np.ndarray], np.ndarray]:
+        """The deterministic policy as an observation → action function."""
+        model = self.load_model()
+        return lambda obs: model.predict(obs, deterministic=True)[0]
+
+    # ------------------------------------------------------------------------------ training
+    def _save(self, model, progress: _Progress, budget: int, warm_start: str | None) -> None:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        model_tmp = checkpoint.temporary(self.folder / "model.zip")
+        buffer_tmp = checkpoint.temporary(self.folder / "replay_buffer.pkl")
+        curve_tmp = checkpoint.temporary(self.folder / "curve.csv")
+        model.save(model_tmp)
+        model.save_replay_buffer(buffer_tmp)
+        text = io.StringIO()
+        writer = csv.writer(text)
+        writer.writerow(["episode", "material", "error_mg"])
+        writer.writerows(progress.errors)
+        atomic_write_text(curve_tmp, text.getvalue())
+        state = {
+            "design": self.design.to_dict(), "key": self.design.key, "seed": self.seed, "fidelity": self.fidelity,
+            "episodes": progress.episodes, "transitions": int(model.replay_buffer.size()),
+            "timesteps": int(model.num_timesteps), "budget": budget, "warm_start": warm_start,
+            "settings": asdict(self.settings), "env_kwargs": self.env_kwargs,
+        }
+        checkpoint.commit(self.folder, {"model.zip": model_tmp, "replay_buffer.pkl": buffer_tmp,
+                                        "curve.csv": curve_tmp}, state)
+
+    def _read_curve(self) -> list[tuple[int, str, float]]:
+        path = self.folder / "curve.csv"
+        with open(path, newline="") as fh:
+            return [(int(r["episode"]), r["material"], float(r["error_mg"])) for r in csv.DictReader(fh)]
+
+    def train(self, budget_episodes: int, warm_start: TrainingRun | None = None, progress: bool = True
+              ) -> dict[str, Any]:
+        """Train until *budget_episodes* episodes in all, resuming from the checkpoint if there is one.
+
+        :param warm_start: a trained run (usually of a similar design) whose networks start this one (only
+            for a run without a checkpoint; its replay buffer is not copied).
+        :returns: the checkpoint state.
+        """
+        import torch
+
+        if not (isinstance(budget_episodes, int) and budget_episodes >= 1):
+            raise ValueError(f"budget_episodes: {budget_episodes!r} must be an integer ≥ 1")
+        torch.set_num_threads(self.settings.torch_threads)
+        state = self.state()
+        env = self.make_env()
+        if state is not None:
+            if state["episodes"] > budget_episodes:
+                raise ValueError(f"budget_episodes: {budget_episodes} is below the {state['episodes']} episodes "
+                                 f"this run already has ({self.folder})")
+            model = self.load_model(env)
+            model.load_replay_buffer(self.folder / "replay_buffer.pkl")
+            done = _Progress(int(state["episodes"]), budget_episodes, self._read_curve())
+            source = state.get("warm_start")
+        else:
+            model = self._new_model(env)
+            source = None
+            if warm_start is not None:
+                donor = warm_start.load_model()
+                model.policy.load_state_dict(donor.policy.state_dict())
+                source = str(warm_start.folder)
+            done = _Progress(0, budget_episodes)
+        label = f"{self.design.key} seed {self.seed}"
+        callback = _callback(done, label, progress)
+        while done.episodes < budget_episodes:
+            chunk = min(self.checkpoint_every - done.episodes % self.checkpoint_every, budget_episodes - done.episodes)
+            model.learn(total_timesteps=chunk * STEPS_PER_EPISODE, callback=callback, reset_num_timesteps=False,
+                        tb_log_name="sac", progress_bar=False)
+            self._save(model, done, budget_episodes, source)
+        if state is not None and done.episodes == state["episodes"]:
+            return state
+        env.close()
+        return self.state()  # type: ignore[return-value]
+
+
+def train(design: ToolDesign | str, budget_episodes: int, root: str | Path = "runs/train", seed: int = 0,
+          **kwargs: Any) -> TrainingRun:
+    """Train (or resume) the run of *design* and *seed* to *budget_episodes*; see :class:`TrainingRun`."""
+    progress = kwargs.pop("progress", True)
+    warm_start = kwargs.pop("warm_start", None)
+    run = TrainingRun(root, design, seed, **kwargs)
+    run.train(budget_episodes, warm_start=warm_start, progress=progress)
+    return run

@@ -1,0 +1,40 @@
+"""``powder-codesign train`` and ``evaluate`` through the real entry point."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+
+def run(*args: str, env=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "powder_codesign.cli.main", *args], capture_output=True,
+                          text=True, timeout=600, env=env)
+
+
+def test_train_then_resume_then_evaluate(tmp_path):
+    env = dict(os.environ, POWDER_CODESIGN_CACHE=str(tmp_path / "cache"))
+    common = ["--materials", "salt", "--target-mg", "2", "--load-mg", "6,8"]
+    proc = run("train", "--preset", "standard", "--episodes", "2", "--out", str(tmp_path / "runs"), *common,
+               "--json", env=env)
+    assert proc.returncode == 0, proc.stderr
+    state = json.loads(proc.stdout)
+    assert state["episodes"] == 2 and state["transitions"] == 20
+    assert "episode 2/2" in proc.stderr
+    proc = run("train", "--preset", "standard", "--episodes", "3", "--out", str(tmp_path / "runs"), *common,
+               "--json", env=env)
+    assert json.loads(proc.stdout)["episodes"] == 3
+    out = tmp_path / "eval"
+    proc = run("evaluate", "--run", state["folder"], "--episodes-per-material", "1", "--out", str(out), *common,
+               "--json", env=env)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert set(summary["per_material"]) == {"salt"} and 0 <= summary["score_mg"] <= 2.0
+    assert (out / "evaluation.json").exists() and (out / "errors.csv").read_text().startswith("material,")
+
+
+def test_evaluate_needs_exactly_one_controller():
+    proc = run("evaluate")
+    assert proc.returncode == 2 and "exactly one of --run" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1

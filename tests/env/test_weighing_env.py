@@ -1,0 +1,99 @@
+"""PowderWeighing-v0: the Gymnasium contract, the reward, actions, loads and info (SPEC §3)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import powder_codesign  # noqa: F401  (registers the environment)
+from powder_codesign import ToolDesign
+
+SMALL = {"load_mg": (6.0, 8.0), "target_mg": 2.0}  # 120–160 particles: fast
+
+
+@pytest.fixture(autouse=True)
+def _bed_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("POWDER_CODESIGN_CACHE", str(tmp_path / "cache"))
+
+
+@pytest.mark.parametrize("fidelity", ["low", "high"])
+def test_env_checker_passes(fidelity):
+    env = gym.make("PowderWeighing-v0", fidelity=fidelity, **SMALL)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_episode_has_ten_steps_and_the_return_telescopes():
+    env = gym.make("PowderWeighing-v0", materials=["salt"], **SMALL)
+    rng = np.random.default_rng(0)
+    for seed in range(2):
+        env.reset(seed=seed)
+        total, steps, done = 0.0, 0, False
+        while not done:
+            _, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, size=2))
+            total += reward
+            steps += 1
+            done = terminated or truncated
+            assert not truncated
+        assert steps == 10 and terminated
+        assert total == pytest.approx(1.0 - info["error_mg"] / info["target_mg"], abs=1e-12)
+        with pytest.raises(RuntimeError, match="reset"):
+            env.step(np.zeros(2))
+
+
+def test_actions_outside_the_box_are_clipped():
+    a = gym.make("PowderWeighing-v0", **SMALL)
+    b = gym.make("PowderWeighing-v0", **SMALL)
+    a.reset(seed=5)
+    b.reset(seed=5)
+    for _ in range(3):
+        oa, ra, *_ = a.step(np.array([7.0, 9.0]))
+        ob, rb, *_ = b.step(np.array([1.0, 1.0]))
+        assert np.array_equal(oa, ob) and ra == rb
+
+
+def test_info_observation_and_load_scaling():
+    env = gym.make("PowderWeighing-v0", design="simbohb-b")
+    obs, info = env.reset(seed=1, options={"n_particles": 150})
+    for key in ("dispensed_mg", "error_mg", "spilled_mg", "material", "target_mg"):
+        assert key in info
+    assert obs.dtype == np.float32 and obs.shape == (3,)
+    assert obs[0] == 0.0 and obs[1] == pytest.approx(1.0) and obs[2] == 0.0
+    standard = gym.make("PowderWeighing-v0")
+    ratio = ToolDesign.preset("simbohb-b").capacity() / ToolDesign().capacity()
+    lo_b, hi_b = env.unwrapped.particle_range
+    lo_s, hi_s = standard.unwrapped.particle_range
+    assert (lo_s, hi_s) == (800, 1200)  # 40–60 mg at 0.05 mg
+    assert lo_b == pytest.approx(lo_s * ratio, abs=1) and hi_b == pytest.approx(hi_s * ratio, abs=1)
+
+
+def test_materials_and_targets_are_drawn_uniformly_and_reproducibly():
+    env = gym.make("PowderWeighing-v0", target_mg=(5.0, 25.0), **{"load_mg": SMALL["load_mg"]})
+    seen, targets = set(), []
+    for seed in range(40):
+        _, info = env.reset(seed=seed)
+        seen.add(info["material"])
+        targets.append(info["target_mg"])
+    assert seen == {"sand", "salt", "sugar", "semolina"}
+    assert 5.0 <= min(targets) < max(targets) <= 25.0
+    _, first = env.reset(seed=3)
+    _, again = env.reset(seed=3)
+    assert first == again
+
+
+def test_bad_arguments_are_clear():
+    with pytest.raises(ValueError, match="materials"):
+        gym.make("PowderWeighing-v0", materials=["gravel"])
+    with pytest.raises(ValueError, match="fidelity"):
+        gym.make("PowderWeighing-v0", fidelity="medium")
+    with pytest.raises(ValueError, match="target_mg"):
+        gym.make("PowderWeighing-v0", target_mg=(20.0, 10.0))
+
+
+def test_rgb_rendering_shows_the_scene():
+    env = gym.make("PowderWeighing-v0", render_mode="rgb_array", **SMALL)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    assert frame.std() > 5

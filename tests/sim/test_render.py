@@ -1,0 +1,116 @@
+"""Frames, animations and scripted rollouts of the simulator (SPEC §3 "Rendering"), on small loads."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import math
+import re
+import time
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from powder_codesign import ToolDesign
+from powder_codesign.sim.render import FrameRenderer, Snapshot, gif_bytes, render_rgb, tool_to_world
+from powder_codesign.sim.rollout import CSV_FIELDS, parse_actions, rollout
+from tests.sim.conftest import FREE, loaded_sim, run_actions
+
+TIP_DOWN = [(10.0, 3.0), (10.0, 3.0), (8.0, 3.0)]
+
+
+def test_tool_to_world_pitches_about_the_tip_as_the_kernel_does():
+    theta = math.radians(30.0)
+    a = 8.0
+    tip, x_hat = tool_to_world(np.array([[a, 0.0, 0.0], [a + 1.0, 0.0, 0.0]]), theta, a)
+    assert tip == pytest.approx([0.0, 0.0, 0.0])
+    assert x_hat == pytest.approx([math.cos(theta), 0.0, -math.sin(theta)])
+    # the shake's shift moves the tool along its own axis
+    assert tool_to_world(np.array([[a, 0.0, 0.0]]), theta, a, -2.0)[0] == pytest.approx(-2.0 * x_hat)
+    sim = loaded_sim(n=200)
+    sim.step(12.0, 0.0)
+    assert tool_to_world(sim.positions(), sim.pitch, sim.pivot_x) == pytest.approx(sim.world_positions())
+
+
+def test_a_frame_is_an_image_of_the_renderer_shape_and_shows_powder_moving():
+    sim = loaded_sim(n=300)
+    renderer = FrameRenderer(sim.design, sim.config)
+    snap = Snapshot.capture(sim)
+    start = time.perf_counter()
+    frame = renderer.render(snap)
+    elapsed = time.perf_counter() - start
+    assert frame.dtype == np.uint8 and frame.shape == renderer.shape
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 20  # not blank
+    assert elapsed < 1.0  # about 0.08 s on one core; generous for loaded CI machines
+    # the same instant with the powder lowered by 2 mm: only the powder differs
+    moved = renderer.render(dataclasses.replace(snap, in_tool=snap.in_tool - np.array([0.0, 0.0, 2.0])))
+    assert (moved != frame).any(axis=2).sum() > 100
+    assert np.array_equal(renderer.render(snap), frame)  # redrawing is repeatable
+    # and after steps that tip powder out of the tool
+    run_actions(sim, TIP_DOWN)
+    later = render_rgb(sim)
+    assert later.shape == frame.shape and (later != frame).any(axis=2).sum() > 100
+
+
+def test_the_side_view_alone_is_narrower_and_high_fidelity_is_taller():
+    low, side_only = loaded_sim(n=200), FrameRenderer(ToolDesign(), loaded_sim(n=200).config, top=False)
+    both = FrameRenderer(low.design, low.config)
+    high = FrameRenderer(low.design, loaded_sim(n=200, fidelity="high").config)
+    assert side_only.shape[1] < both.shape[1] and side_only.shape[0] == both.shape[0]
+    assert high.shape[0] > both.shape[0]
+    frame = high.render(Snapshot.capture(loaded_sim(n=200, fidelity="high")))
+    assert frame.shape == high.shape
+
+
+def test_a_single_instant_per_step_is_exactly_an_episode():
+    ro = rollout(ToolDesign(), FREE, TIP_DOWN, "low", 300, frames_per_step=1, seed=0)
+    assert ro.results == tuple(run_actions(loaded_sim(n=300), TIP_DOWN))
+    assert [p.phase for p in ro.curve] == ["start", "end", "end", "end"]
+    assert len(ro.snapshots) == len(ro.curve)
+
+
+def test_instants_within_steps_keep_the_physics_and_the_csv_matches_the_results():
+    ro = rollout(ToolDesign(), FREE, TIP_DOWN, "high", 300, frames_per_step=3, seed=1)
+    assert len(ro.results) == 3 and ro.results[-1].dispensed_mg > 0
+    times = [p.time_s for p in ro.curve]
+    assert times == sorted(times) and len(set(times)) == len(times)
+    assert sum(p.phase == "during" for p in ro.curve) >= 3
+    total = 300 * ro.config.particle_mass_mg
+    for p in ro.curve:
+        assert p.in_tool_mg + p.dispensed_mg + p.spilled_mg == pytest.approx(total)
+    rows = list(csv.DictReader(io.StringIO(ro.csv_text())))
+    assert tuple(rows[0]) == CSV_FIELDS and len(rows) == len(ro.curve)
+    ends = [r for r in rows if r["phase"] == "end"]
+    assert len(ends) == len(ro.results)
+    for row, result in zip(ends, ro.results):
+        for field in ("time_s", "dispensed_mg", "reading_mg", "spilled_mg", "in_tool_mg", "pitch_deg"):
+            assert float(row[field]) == pytest.approx(getattr(result, field), abs=1e-9)
+    assert ro.plot_png()[:4] == b"\x89PNG"
+
+
+def test_the_gif_has_one_frame_per_recorded_instant(tmp_path):
+    ro = rollout(ToolDesign(), FREE, TIP_DOWN[:2], "low", 250, frames_per_step=3, seed=0)
+    path = ro.write_gif(tmp_path / "rollout.gif", fps=10)
+    with Image.open(path) as gif:
+        assert gif.n_frames == len(ro.snapshots)
+        gif.seek(gif.n_frames - 1)
+        last = np.asarray(gif.convert("RGB"))
+    assert last.shape == ro.frames()[0].shape
+
+
+def test_gif_and_action_inputs_are_checked():
+    with pytest.raises(ValueError, match="frames: none"):
+        gif_bytes([])
+    with pytest.raises(ValueError, match="different shapes"):
+        gif_bytes([np.zeros((4, 4, 3), np.uint8), np.zeros((4, 6, 3), np.uint8)])
+    assert parse_actions("3,2; 3 1;") == ((3.0, 2.0), (3.0, 1.0))
+    for text, fragment in [("", "no steps"), ("3", "actions[0]"), ("3,2;x,1", "actions[1]"),
+                           ("3,4", "shake 4.0 is outside [0, 3]"), ("50,1", "incline 50.0")]:
+        with pytest.raises(ValueError, match=re.escape(fragment)):
+            parse_actions(text)
+    with pytest.raises(ValueError, match="frames_per_step"):
+        rollout(ToolDesign(), FREE, [(1.0, 1.0)], frames_per_step=0)
+    with pytest.raises(ValueError, match="fidelity"):
+        rollout(ToolDesign(), FREE, [(1.0, 1.0)], fidelity="mid")

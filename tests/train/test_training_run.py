@@ -1,0 +1,78 @@
+"""Training runs: budgets in episodes, atomic checkpoints, resume, warm start; evaluation and baseline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import powder_codesign  # noqa: F401
+from powder_codesign.train import CheckpointError, SACSettings, ScriptedController, TrainingRun, evaluate
+
+SMALL = {"load_mg": (6.0, 8.0), "target_mg": 2.0, "materials": ["salt"]}
+TINY_NET = SACSettings(net_arch=(32, 32), batch_size=32, learning_starts_episodes=1)
+
+
+@pytest.fixture(autouse=True)
+def _bed_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("POWDER_CODESIGN_CACHE", str(tmp_path / "cache"))
+
+
+def _weights(model) -> np.ndarray:
+    return np.concatenate([p.detach().numpy().ravel() for p in model.policy.parameters()])
+
+
+def test_resume_to_a_larger_budget_continues_the_same_run(tmp_path):
+    run = TrainingRun(tmp_path, "standard", seed=1, env_kwargs=SMALL, settings=TINY_NET, checkpoint_every=2)
+    state = run.train(3, progress=False)
+    assert (state["episodes"], state["transitions"], state["timesteps"]) == (3, 30, 30)
+    after_3 = _weights(run.load_model())
+    fresh = _weights(TrainingRun(tmp_path / "other", "standard", seed=2, env_kwargs=SMALL,
+                                 settings=TINY_NET)._new_model(run.make_env()))
+    resumed = TrainingRun(tmp_path, "standard", seed=1, env_kwargs=SMALL, settings=TINY_NET, checkpoint_every=2)
+    assert resumed.train(3, progress=False)["episodes"] == 3  # already there: nothing to do
+    state = resumed.train(9, progress=False)
+    assert (state["episodes"], state["transitions"], state["timesteps"]) == (9, 90, 90)
+    model = resumed.load_model()
+    model.load_replay_buffer(resumed.folder / "replay_buffer.pkl")
+    assert model.replay_buffer.size() == 90
+    after_9 = _weights(model)
+    # six more episodes of small gradient steps moved the networks a little; a new network is far away
+    assert 0 < np.linalg.norm(after_9 - after_3) < 0.2 * np.linalg.norm(fresh - after_3)
+    with pytest.raises(ValueError, match="budget_episodes"):
+        resumed.train(5, progress=False)
+
+
+def test_warm_start_copies_the_networks_and_starts_a_fresh_buffer(tmp_path):
+    donor = TrainingRun(tmp_path, "standard", seed=0, env_kwargs=SMALL, settings=TINY_NET)
+    donor.train(3, progress=False)
+    no_updates = SACSettings(net_arch=(32, 32), batch_size=32, learning_starts_episodes=10)
+    run = TrainingRun(tmp_path, "config-2", seed=0, env_kwargs=SMALL, settings=no_updates)
+    state = run.train(1, warm_start=donor, progress=False)
+    assert state["warm_start"] == str(donor.folder) and state["transitions"] == 10
+    assert np.array_equal(_weights(run.load_model()), _weights(donor.load_model()))
+
+
+def test_a_corrupt_or_partial_checkpoint_is_detected(tmp_path):
+    run = TrainingRun(tmp_path, "standard", seed=0, env_kwargs=SMALL, settings=TINY_NET)
+    run.train(1, progress=False)
+    model = run.folder / "model.zip"
+    original = model.read_bytes()
+    data = bytearray(original)
+    data[len(data) // 2] ^= 0xFF
+    model.write_bytes(bytes(data))
+    with pytest.raises(CheckpointError, match=r"model\.zip.*do not match"):
+        run.train(2, progress=False)
+    model.write_bytes(original)
+    assert run.state()["episodes"] == 1
+    (run.folder / "replay_buffer.pkl").unlink()
+    with pytest.raises(CheckpointError, match="missing"):
+        run.state()
+
+
+def test_evaluation_protocol_and_the_scripted_baseline():
+    idle = evaluate(lambda obs: np.array([-1.0, -1.0]), "standard", episodes_per_material=2, **SMALL)
+    assert idle.errors == {"salt": [2.0, 2.0]}  # nothing dispensed: the whole target is missing
+    assert idle.score == pytest.approx(2.0)
+    scripted = evaluate(ScriptedController(), "standard", episodes_per_material=2, **SMALL)
+    assert scripted.score < idle.score
+    assert scripted.per_material["salt"]["mean_mg"] == pytest.approx(np.mean(scripted.errors["salt"]))
