@@ -215,14 +215,15 @@ class TrainingRun:
             done = _Progress(0, budget_episodes)
         label = f"{self.design.key} seed {self.seed}"
         callback = _callback(done, label, progress)
-        while done.episodes < budget_episodes:
-            chunk = min(self.checkpoint_every - done.episodes % self.checkpoint_every, budget_episodes - done.episodes)
-            model.learn(total_timesteps=chunk * STEPS_PER_EPISODE, callback=callback, reset_num_timesteps=False,
-                        tb_log_name="sac", progress_bar=False)
-            self._save(model, done, budget_episodes, source)
-        if state is not None and done.episodes == state["episodes"]:
-            return state
-        env.close()
+        try:
+            while done.episodes < budget_episodes:
+                chunk = min(self.checkpoint_every - done.episodes % self.checkpoint_every,
+                            budget_episodes - done.episodes)
+                model.learn(total_timesteps=chunk * STEPS_PER_EPISODE, callback=callback,
+                            reset_num_timesteps=False, tb_log_name="sac", progress_bar=False)
+                self._save(model, done, budget_episodes, source)
+        finally:
+            env.close()
         return self.state()  # type: ignore[return-value]
 
 
