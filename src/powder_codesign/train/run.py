@@ -196,11 +196,14 @@ class TrainingRun:
             raise ValueError(f"budget_episodes: {budget_episodes!r} must be an integer ≥ 1")
         torch.set_num_threads(self.settings.torch_threads)
         state = self.state()
-        env = self.make_env()
         if state is not None:
             if state["episodes"] > budget_episodes:
                 raise ValueError(f"budget_episodes: {budget_episodes} is below the {state['episodes']} episodes "
                                  f"this run already has ({self.folder})")
+            if state["episodes"] == budget_episodes:
+                return state
+        env = self.make_env()
+        if state is not None:
             model = self.load_model(env)
             model.load_replay_buffer(self.folder / "replay_buffer.pkl")
             done = _Progress(int(state["episodes"]), budget_episodes, self._read_curve())
