@@ -84,8 +84,8 @@ def test_aor_rises_with_cohesion():
 
 def test_unit_cube_maps_onto_the_bounds_and_selection_is_distinct():
     lo, hi = params_from_unit(np.zeros(3)), params_from_unit(np.ones(3))
-    assert lo.friction_static == pytest.approx(0.02) and hi.friction_static == pytest.approx(2.0)
-    assert lo.cohesion == 0.0 and hi.cohesion == 1.0
+    assert lo.friction_static == pytest.approx(0.02) and hi.friction_static == pytest.approx(1.0)
+    assert lo.cohesion == 0.0 and hi.cohesion == 0.5
     assert hi.friction_dynamic == pytest.approx(0.8 * hi.friction_static)
     from powder_codesign.sim.calibrate import Evaluation
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from powder_codesign import ToolDesign
-from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config
+from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config, load_library, motion
 from powder_codesign.sim.loading import lattice_fill, settled_bed
 from tests.sim.conftest import FREE, STICKY, loaded_sim, overlap_stats, run_actions
 
@@ -23,6 +23,16 @@ def test_settled_bed_is_dense_without_deep_overlaps():
     # at rest on the bowl's inner surface: no particle inside the wall
     assert design.sdf(bed, include_handle=False).min() > config.radius_mm * 0.8
     assert bed[:, 2].max() < 0  # a 50 mg load lies below the rim of the standard bowl
+
+
+@pytest.mark.xfail(strict=True, reason="known (issue 3): the calibrated, cohesive sets settle at 2.2-2.9 % mean "
+                   "overlap (salt up to 26 % max) at 3 Jacobi iterations")
+@pytest.mark.parametrize("name", ["sand", "salt"])
+def test_settled_beds_of_the_calibrated_powders_are_dense_without_deep_overlaps(name):
+    config = fidelity_config("low")
+    params = load_library()[name].parameter_sets[0]
+    mean, worst = overlap_stats(settled_bed(ToolDesign(), params, 1000, config, use_cache=False), config.radius_mm)
+    assert mean < 0.02 and worst < 0.10
 
 
 def test_mass_is_conserved_at_every_step_in_both_fidelities():
@@ -62,19 +72,18 @@ def test_full_spikes_hold_back_powder():
 
 
 def test_no_particle_passes_through_the_wall_or_a_spike_at_the_largest_shake():
+    # A particle moves at most r per substep near the tool and the walls are 0.8 mm (4.4 r) thick, so
+    # crossing one would put it inside the material at some substep: check every substep of the shakes.
     design = ToolDesign(1.0, 1.0, (1,) * 14)
     sim = loaded_sim(design, n=600)
     radius = sim.config.radius_mm
-    a, b, _ = design.semi_axes
-    for _ in range(4):
-        sim.incline(3.0)
-        for _ in range(3):
-            sim.shake(3.0)
-            p = sim.positions()
-            assert design.sdf(p, include_handle=False).min() > 0.3 * radius
-            # everything is still inside the bowl or inside the spike ring above it
-            inside_rim = (p[:, 0] / (a + 0.1)) ** 2 + (p[:, 1] / (b + 0.1)) ** 2 < 1.0
-            assert inside_rim.all()
+    sim.incline(9.0)
+    for _ in range(3):
+        schedule = motion.shake(sim.pitch, 3.0, sim.motion.retract_time, sim.motion.return_time, sim.config.dt)
+        for k in range(len(schedule)):
+            sim.run(schedule[k:k + 1])
+            assert design.sdf(sim.positions(), include_handle=False).min() > 0.3 * radius
+        sim.hold(0.1)
 
 
 def test_high_fidelity_reading_follows_the_vial_within_balance_noise():

@@ -10,6 +10,7 @@ from powder_codesign import __version__
 from powder_codesign.cli.common import run_cli
 from powder_codesign.cli.demo import demo
 from powder_codesign.cli.design import design
+from powder_codesign.cli.materials import materials
 from powder_codesign.cli.simulate import simulate
 from powder_codesign.cli.train import evaluate_command, train_command
 
@@ -26,6 +27,7 @@ def cli() -> None:
 cli.add_command(design)
 cli.add_command(demo)
 cli.add_command(simulate)
+cli.add_command(materials)
 cli.add_command(train_command)
 cli.add_command(evaluate_command)
 

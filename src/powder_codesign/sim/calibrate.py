@@ -6,35 +6,39 @@ parameter space; the next point maximises the expected improvement of |AoR − t
 marginal (by quadrature over fixed normal draws). The GP models the AoR itself, not the error, so every
 test ever run is useful for every target: `build_library` shares one history across materials.
 
-K parameter sets are kept per material: the K best distinct evaluated points within ±1° of the target
-(else the closest), ranked by the GP's posterior mean there (a single test scatters by 1–2° between
-seeds), each re-measured with a fresh seed; that re-measured AoR is what the library reports.
+K parameter sets are kept per material: distinct evaluated points ranked by the GP's posterior mean (a
+single test scatters by 1–2° between seeds), each re-measured with a fresh seed and kept only if that
+re-measurement is within ±2° of the target; the re-measured AoR is what the library reports.
 
 Parameters searched (friction_dynamic and wall_friction_dynamic are tied to their static values):
 
 =====================  ============  =====
 parameter              bounds        scale
 =====================  ============  =====
-friction_static        0.02 – 2.0    log
-cohesion               0 – 1         lin
-wall_friction_static   0.1 – 1.5     lin
+friction_static        0.02 – 1.0    log
+cohesion               0 – 0.5       lin
+wall_friction_static   0.1 – 1.0     lin
 =====================  ============  =====
 
-Run ``python -m powder_codesign.sim.calibrate`` to regenerate the shipped library.
+Run ``python -m powder_codesign.sim.calibrate`` to regenerate the shipped library (``name=aor …`` for a
+subset, merged into the file), ``--check`` to re-measure every set.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy.stats import qmc
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
 
@@ -46,13 +50,15 @@ from powder_codesign.utils.io import atomic_write_json
 LIBRARY_VERSION = 1
 DYNAMIC_RATIO = 0.8  # friction_dynamic = 0.8 · friction_static (and the same for the wall)
 TOLERANCE_DEG = 1.0
-DISTINCT = 0.05  # two points closer than this in the unit cube are the same point
+ACCEPT_DEG = 2.0  # a kept set must re-measure within this of the target
+OVERFLOW_AOR = 70.0  # recorded for a powder so sticky that the heap overflows the neighbour lists
+DISTINCT = 0.02  # two points closer than this in the unit cube are the same point
 
 # (name, low, high, log scale)
 SPACE: tuple[tuple[str, float, float, bool], ...] = (
-    ("friction_static", 0.02, 2.0, True),
-    ("cohesion", 0.0, 1.0, False),
-    ("wall_friction_static", 0.1, 1.5, False),
+    ("friction_static", 0.02, 1.0, True),
+    ("cohesion", 0.0, 0.5, False),
+    ("wall_friction_static", 0.1, 1.0, False),
 )
 
 IN_DISTRIBUTION = (28.0, 41.0)
@@ -99,9 +105,16 @@ def _log(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
+def _measure(params: ParticleParams, config: SimConfig, seed: int) -> float:
+    try:
+        return measure_aor(params, config, seed=seed).angle_deg
+    except RuntimeError:  # neighbour-list overflow: a heap compressed far too much (very sticky)
+        return OVERFLOW_AOR
+
+
 def _evaluate(u: np.ndarray, seed: int, config: SimConfig) -> Evaluation:
     params = params_from_unit(u)
-    return Evaluation(tuple(float(x) for x in u), params, seed, measure_aor(params, config, seed=seed).angle_deg)
+    return Evaluation(tuple(float(x) for x in u), params, seed, _measure(params, config, seed))
 
 
 def _expected_improvement(gp: GaussianProcessRegressor, candidates: np.ndarray, target: float, best: float,
@@ -118,7 +131,9 @@ def _fit_gp(history: list[Evaluation], seed: int) -> GaussianProcessRegressor:
     kernel = ConstantKernel(1.0, (1e-2, 1e2)) * Matern([0.3] * len(SPACE), (0.03, 3.0), nu=2.5) + \
         WhiteKernel(0.02, (1e-4, 0.5))
     gp = GaussianProcessRegressor(kernel, normalize_y=True, n_restarts_optimizer=2, random_state=seed)
-    return gp.fit(x, y)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)  # hyperparameters at their bounds are fine here
+        return gp.fit(x, y)
 
 
 def select_sets(history: list[Evaluation], target: float, k: int,
@@ -173,13 +188,30 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = 16, 
         _log(f"[{name} {aor_deg:.0f}°] {i + 1}/{budget}: AoR {e.aor_deg:5.1f}° at μ={e.params.friction_static:.3f} "
              f"coh={e.params.cohesion:.3f} μw={e.params.wall_friction_static:.3f} "
              f"({time.perf_counter() - start:.0f} s)")
-    chosen = select_sets(history, aor_deg, k, _fit_gp(history, seed))
-    remeasured = []
-    for j, e in enumerate(chosen):
-        remeasured.append(measure_aor(e.params, config, seed=10_000 + 1000 * seed + j).angle_deg)
-        _log(f"[{name} {aor_deg:.0f}°] set {j + 1}/{len(chosen)}: {e.aor_deg:.1f}° → re-measured {remeasured[-1]:.1f}°")
-    within = sum(abs(e.aor_deg - aor_deg) <= TOLERANCE_DEG for e in chosen)
-    _log(f"[{name} {aor_deg:.0f}°] done in {time.perf_counter() - start:.0f} s: {within}/{len(chosen)} within ±1°, "
+    # candidates in the GP's order; a set is kept only if a fresh-seed re-measurement lands within ±2°
+    candidates = select_sets(history, aor_deg, 3 * k, _fit_gp(history, seed))
+    chosen, remeasured, rejected, far = [], [], [], []
+    for j, e in enumerate(candidates):
+        if abs(e.aor_deg - aor_deg) > 2 * ACCEPT_DEG:
+            far.append(e)
+            continue
+        angle = _measure(e.params, config, 10_000 + 1000 * seed + j)
+        _log(f"[{name} {aor_deg:.0f}°] candidate {j + 1}: {e.aor_deg:.1f}° → re-measured {angle:.1f}°")
+        if abs(angle - aor_deg) <= ACCEPT_DEG:
+            chosen.append(e)
+            remeasured.append(angle)
+        else:
+            rejected.append((abs(angle - aor_deg), e, angle))
+        if len(chosen) == k:
+            break
+    for _, e, angle in sorted(rejected, key=lambda r: r[0])[: k - len(chosen)]:  # too few: the closest others
+        chosen.append(e)
+        remeasured.append(angle)
+    for j, e in enumerate(far[: k - len(chosen)]):  # still too few (a tiny budget): unchecked far ones
+        chosen.append(e)
+        remeasured.append(_measure(e.params, config, 20_000 + 1000 * seed + j))
+    within = sum(abs(a - aor_deg) <= ACCEPT_DEG for a in remeasured)
+    _log(f"[{name} {aor_deg:.0f}°] done in {time.perf_counter() - start:.0f} s: {within}/{len(chosen)} within ±2°, "
          f"re-measured mean {np.mean(remeasured):.1f}°")
     lo, hi = IN_DISTRIBUTION
     return Material(name=name, aor_deg=float(aor_deg), parameter_sets=tuple(e.params for e in chosen),
@@ -191,22 +223,90 @@ def _library(config: SimConfig, materials: list[Material]) -> dict[str, Any]:
     return {"version": LIBRARY_VERSION, "settings": config.to_dict(), "materials": [m.to_dict() for m in materials]}
 
 
+def read_library(path: str | Path) -> tuple[SimConfig, list[Material]]:
+    """The solver settings and materials of the library file at *path*."""
+    data = json.loads(Path(path).read_text())
+    config = SimConfig(**data["settings"]) if data.get("settings") else fidelity_config("low")
+    return config, [Material.from_dict(m) for m in data["materials"]]
+
+
+def _merged(old: list[Material], new: list[Material]) -> list[Material]:
+    """*old* with the materials of *new* replacing those of the same name (in place) or appended."""
+    fresh = {m.name: m for m in new}
+    out = [fresh.pop(m.name, m) for m in old]
+    return out + list(fresh.values())
+
+
 def build_library(materials: dict[str, float] | None = None, path: str | Path | None = None, k: int = 7,
-                  budget: int = 16, seed: int = 0, config: SimConfig | None = None) -> dict[str, Any]:
+                  budget: int = 20, seed: int = 0, config: SimConfig | None = None,
+                  merge: bool = False, notes: dict[str, str] | None = None) -> dict[str, Any]:
     """Calibrate *materials* (name → target AoR; default the shipped seven) with one shared history and
     write the library to *path* (default the package's ``data/materials.json``) atomically, after each
-    material. Returns the library as written."""
+    material. With *merge*, the other materials already in the file are kept (a calibrated one replaces
+    its namesake); the file's settings must then match *config*. *notes*: the note per material (default:
+    where the target comes from). Returns the library as written."""
     materials = dict(SHIPPED if materials is None else materials)
     config = config or fidelity_config("low")
     path = Path(path) if path is not None else default_library_path()
+    kept: list[Material] = []
+    if merge and path.exists():
+        file_config, kept = read_library(path)
+        if file_config != config:
+            raise ValueError(f"merge: the library {path} was calibrated at other solver settings; "
+                             "recalibrate all materials (without merge)")
     history: list[Evaluation] = []
     done: list[Material] = []
     for i, (name, aor) in enumerate(materials.items()):
         note = AOR_NOTE if name in ("sand", "salt", "sugar", "semolina") else f"target AoR {aor:g}° (SPEC §2.1)"
+        note = (notes or {}).get(name, note)
         done.append(calibrate_material(name, aor, k=k, budget=budget, seed=seed + i, config=config,
                                        history=history, note=note))
-        atomic_write_json(path, _library(config, done))
-    return _library(config, done)
+        atomic_write_json(path, _library(config, _merged(kept, done)))
+    return _library(config, _merged(kept, done))
+
+
+@dataclass(frozen=True)
+class CheckRow:
+    """Re-measured AoR of every parameter set of one material (degrees)."""
+
+    name: str
+    target_deg: float
+    angles_deg: tuple[float, ...]
+
+    @property
+    def worst_error_deg(self) -> float:
+        return max((abs(a - self.target_deg) for a in self.angles_deg), default=float("nan"))
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.angles_deg) and self.worst_error_deg <= ACCEPT_DEG
+
+
+def check_library(path: str | Path | None = None, names: list[str] | None = None, seed: int = 20_000,
+                  sets: list[int] | None = None) -> list[CheckRow]:
+    """Re-measure the parameter sets (*sets*: their indices, default all) of the materials *names* (default
+    all) in the library at *path* with fresh seeds, at the library's settings."""
+    config, materials = read_library(Path(path) if path is not None else default_library_path())
+    rows = []
+    for m in materials:
+        if names is not None and m.name not in names:
+            continue
+        chosen = range(len(m.parameter_sets)) if sets is None else [j for j in sets if j < len(m.parameter_sets)]
+        angles = tuple(round(_measure(m.parameter_sets[j], config, seed + j), 3) for j in chosen)
+        rows.append(CheckRow(m.name, m.aor_deg, angles))
+        _log(f"[check {m.name}] " + " ".join(f"{a:.1f}" for a in angles))
+    return rows
+
+
+def check_table(rows: list[CheckRow]) -> str:
+    """A Markdown table of :func:`check_library`'s rows."""
+    lines = ["| material | target AoR (°) | mean | min | max | worst error | within ±2° |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        a = np.array(r.angles_deg)
+        lines.append(f"| {r.name} | {r.target_deg:g} | {a.mean():.1f} | {a.min():.1f} | {a.max():.1f} | "
+                     f"{r.worst_error_deg:.1f} | {'yes' if r.ok else 'NO'} |")
+    return "\n".join(lines)
 
 
 def add_material(name: str, aor_deg: float, path: str | Path | None = None, k: int = 7, budget: int = 24,
@@ -215,32 +315,49 @@ def add_material(name: str, aor_deg: float, path: str | Path | None = None, k: i
     shipped one; a missing file is created), at the library's own solver settings. Replaces a material
     of the same name."""
     path = Path(path) if path is not None else default_library_path()
-    if path.exists():
-        import json
-
-        data = json.loads(path.read_text())
-        config = SimConfig(**data["settings"]) if data.get("settings") else fidelity_config("low")
-        materials = [Material.from_dict(m) for m in data["materials"] if m["name"] != name]
-    else:
-        config, materials = fidelity_config("low"), []
+    config, materials = read_library(path) if path.exists() else (fidelity_config("low"), [])
     material = calibrate_material(name, aor_deg, k=k, budget=budget, seed=seed, config=config,
                                   note=f"user powder, measured AoR {aor_deg:g}°")
-    atomic_write_json(path, _library(config, [*materials, material]))
+    atomic_write_json(path, _library(config, _merged(materials, [material])))
     return material
 
 
+def parse_targets(items: list[str]) -> dict[str, float]:
+    """``["sand=28", …]`` → ``{"sand": 28.0, …}``; ``ValueError`` names a malformed item."""
+    targets = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            targets[name.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name.strip():
+            raise ValueError(f"materials: {item!r} is not NAME=AOR (e.g. sand=28)")
+    return targets
+
+
 def main(argv: list[str] | None = None) -> None:
-    """``python -m powder_codesign.sim.calibrate [name=aor ...]``: (re)build the library."""
+    """``python -m powder_codesign.sim.calibrate [name=aor ...] [--check]``: (re)build or check the library.
+    Naming materials recalibrates only those and keeps the others in the file (merge)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("materials", nargs="*", help="name=aor_deg (default: the shipped seven)")
     parser.add_argument("--path", type=Path, default=None)
-    parser.add_argument("--budget", type=int, default=16)
+    parser.add_argument("--budget", type=int, default=20)
     parser.add_argument("--k", type=int, default=7)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--replace", action="store_true", help="write only the named materials (no merge)")
+    parser.add_argument("--check", action="store_true", help="re-measure every set of the library; print a table")
     args = parser.parse_args(argv)
-    chosen = {m.split("=")[0]: float(m.split("=")[1]) for m in args.materials} if args.materials else None
     start = time.perf_counter()
-    build_library(chosen, args.path, k=args.k, budget=args.budget, seed=args.seed)
+    if args.check:
+        names = [m.split("=")[0] for m in args.materials] or None
+        rows = check_library(args.path, names)
+        print(check_table(rows))
+        _log(f"checked in {time.perf_counter() - start:.0f} s")
+        sys.exit(0 if all(r.ok for r in rows) else 1)
+    chosen = parse_targets(args.materials) if args.materials else None
+    build_library(chosen, args.path, k=args.k, budget=args.budget, seed=args.seed,
+                  merge=chosen is not None and not args.replace)
     _log(f"library written in {time.perf_counter() - start:.0f} s")
 
 

@@ -42,7 +42,7 @@ class SimConfig:
     dt: float = 1.0 / 1000.0
     iterations: int = 3
     sor: float = 1.7
-    shock: float = 1.5
+    shock: float = 1.0
     skin: float = 0.5
     max_neighbours: int = 32
     rest_speed: float = 5.0

@@ -95,13 +95,15 @@ def _build_neighbours_impl(pos, state, cutoff, nbr, nbr_count):
 
 
 def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, grid, origin, spacing, nbr,
-                       nbr_count, build_pos, settle, step_offset):
+                       nbr_count, build_pos, settle, step_offset, slip):
     """Advance the particles through ``schedule.shape[0]`` substeps.
 
     :param removal: (n, 7) rows [substep, world x, y, z, world vx, vy, vz] written when a particle leaves.
     :param settle: stop early once every particle in the scene has stayed slower than the rest speed
         for ``REST_STEPS`` substeps.
     :param step_offset: index of the first substep in the caller's clock (stored in ``removal``).
+    :param slip: (n, max_neighbours, 3) residual tangential slip of each static contact (per neighbour slot),
+        carried between substeps and calls.
     :returns: the number of substeps run.
     """
     n = pos.shape[0]
@@ -131,6 +133,10 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
     wall_value = np.zeros(n)  # tool SDF at the predicted position, linearised during the iterations
     wall_normal = np.empty((n, 3))
     rest_count = 0
+    pen0 = np.zeros((n, max_nbr))  # penetration of each contact at the first iteration: its normal impulse
+    old_nbr = np.empty_like(nbr)
+    old_count = np.empty_like(nbr_count)
+    old_slip = np.empty_like(slip)
     n_sub = schedule.shape[0]
     for s in range(n_sub):
         theta, omega, alpha = schedule[s, THETA], schedule[s, OMEGA], schedule[s, ALPHA]
@@ -152,10 +158,11 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
             vx = (vel[i, 0] + ax * dt) * damping
             vy = vel[i, 1] * damping
             vz = (vel[i, 2] + az * dt) * damping
-            # no particle may cross more than half its radius per substep near the thin tool walls
+            # near the tool no particle may cross more than its radius per substep (the walls are 0.8 mm,
+            # 4.4 r, thick: a particle moving r per substep cannot reach the far side of the SDF)
             if wall_value[i] < 1.0:
                 speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-                limit = 0.5 * r / dt
+                limit = r / dt
                 if speed > limit:
                     scale = limit / speed
                     vx *= scale
@@ -182,19 +189,36 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
                 dz = pred[i, 2] - build_pos[i, 2]
                 moved = max(moved, dx * dx + dy * dy + dz * dz)
         if math.sqrt(moved) > 0.5 * skin:
+            old_nbr[:, :] = nbr
+            old_count[:] = nbr_count
+            old_slip[:, :, :] = slip
             _build_neighbours(pred, state, cutoff, nbr, nbr_count)
+            # the static contacts' slip follows them into the new lists
+            for i in prange(n):
+                for k in range(min(nbr_count[i], max_nbr)):
+                    j = nbr[i, k]
+                    slip[i, k, 0] = slip[i, k, 1] = slip[i, k, 2] = 0.0
+                    for q in range(min(old_count[i], max_nbr)):
+                        if old_nbr[i, q] == j:
+                            slip[i, k, 0] = old_slip[i, q, 0]
+                            slip[i, k, 1] = old_slip[i, q, 1]
+                            slip[i, k, 2] = old_slip[i, q, 2]
+                            break
             for i in range(n):
                 build_pos[i, 0], build_pos[i, 1], build_pos[i, 2] = pred[i, 0], pred[i, 1], pred[i, 2]
         # ---- constraint iterations (Jacobi with over-relaxation)
-        for _ in range(iters):
+        for it in range(iters):
             for i in prange(n):
                 delta[i, 0] = delta[i, 1] = delta[i, 2] = 0.0
                 if state[i] != IN_SCENE:
                     continue
                 sx = sy = sz = 0.0
+                fx = fy = fz = 0.0
                 count = 0
                 for k in range(min(nbr_count[i], max_nbr)):
                     j = nbr[i, k]
+                    if it == 0:
+                        pen0[i, k] = 0.0
                     if state[j] != IN_SCENE:
                         continue
                     dx = pred[i, 0] - pred[j, 0]
@@ -207,23 +231,31 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
                     dist = math.sqrt(dist2)
                     nx, ny, nz = dx / dist, dy / dist, dz / dist
                     share = inv_mass[i] / (inv_mass[i] + inv_mass[j])
+                    if it == 0:
+                        pen0[i, k] = max(d0 - dist, 0.0)
                     if dist < d0:
                         pen = d0 - dist
+                        # Coulomb bound from the contact's normal impulse (its initial penetration)
+                        fpen = max(pen, pen0[i, k])
                         sx += share * pen * nx
                         sy += share * pen * ny
                         sz += share * pen * nz
-                        # friction on the relative tangential displacement of this substep
+                        # friction on the relative tangential displacement of this substep plus the slip
+                        # a static contact carried over from earlier substeps (its anchor)
                         rx = (pred[i, 0] - pos[i, 0]) - (pred[j, 0] - pos[j, 0])
                         ry = (pred[i, 1] - pos[i, 1]) - (pred[j, 1] - pos[j, 1])
                         rz = (pred[i, 2] - pos[i, 2]) - (pred[j, 2] - pos[j, 2])
+                        rx += slip[i, k, 0]
+                        ry += slip[i, k, 1]
+                        rz += slip[i, k, 2]
                         rn = rx * nx + ry * ny + rz * nz
                         tx, ty, tz = rx - rn * nx, ry - rn * ny, rz - rn * nz
                         tl = math.sqrt(tx * tx + ty * ty + tz * tz)
                         if tl > 0.0:
-                            f = 1.0 if tl < mu_s * pen else min(mu_k * pen / tl, 1.0)
-                            sx -= share * f * tx
-                            sy -= share * f * ty
-                            sz -= share * f * tz
+                            f = 1.0 if tl < mu_s * fpen else min(mu_k * fpen / tl, 1.0)
+                            fx -= share * f * tx
+                            fy -= share * f * ty
+                            fz -= share * f * tz
                         count += 1
                     elif coh > 0.0:
                         gap = dist - d0
@@ -232,9 +264,9 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
                         sz -= share * coh * gap * nz
                         count += 1
                 if count > 0:
-                    delta[i, 0] = sor * sx / count
-                    delta[i, 1] = sor * sy / count
-                    delta[i, 2] = sor * sz / count
+                    delta[i, 0] = sor * (sx + fx) / count
+                    delta[i, 1] = sor * (sy + fy) / count
+                    delta[i, 2] = sor * (sz + fz) / count
             for i in prange(n):
                 if state[i] != IN_SCENE:
                     continue
@@ -263,7 +295,33 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
                 else:
                     wall_value[i] = wall
                 pred[i, 0], pred[i, 1], pred[i, 2] = px, py, pz
-        # ---- velocities, positions, departures
+        # ---- static friction: a contact that held keeps its residual tangential slip, which the next
+        # substeps correct (a Jacobi pass removes only part of it, and without memory the remainder
+        # would become velocity and creep); a contact that slid or opened forgets it
+        for i in prange(n):
+            if state[i] != IN_SCENE:
+                continue
+            for k in range(min(nbr_count[i], max_nbr)):
+                j = nbr[i, k]
+                ox, oy, oz = slip[i, k, 0], slip[i, k, 1], slip[i, k, 2]
+                slip[i, k, 0] = slip[i, k, 1] = slip[i, k, 2] = 0.0
+                if state[j] != IN_SCENE or pen0[i, k] <= 0.0:
+                    continue
+                dx = pred[i, 0] - pred[j, 0]
+                dy = pred[i, 1] - pred[j, 1]
+                dz = pred[i, 2] - pred[j, 2]
+                dist2 = dx * dx + dy * dy + dz * dz
+                if dist2 >= (d0 * 1.02) ** 2 or dist2 <= 1e-24:
+                    continue
+                dist = math.sqrt(dist2)
+                nx, ny, nz = dx / dist, dy / dist, dz / dist
+                rx = (pred[i, 0] - pos[i, 0]) - (pred[j, 0] - pos[j, 0]) + ox
+                ry = (pred[i, 1] - pos[i, 1]) - (pred[j, 1] - pos[j, 1]) + oy
+                rz = (pred[i, 2] - pos[i, 2]) - (pred[j, 2] - pos[j, 2]) + oz
+                rn = rx * nx + ry * ny + rz * nz
+                tx, ty, tz = rx - rn * nx, ry - rn * ny, rz - rn * nz
+                if tx * tx + ty * ty + tz * tz <= (mu_s * pen0[i, k]) ** 2:
+                    slip[i, k, 0], slip[i, k, 1], slip[i, k, 2] = tx, ty, tz
         z_centre = st * tip - st * shift
         z_low = z_centre - math.sqrt((big_a * st) ** 2 + (big_c * ct) ** 2) - settings[REMOVE_MARGIN]
         half = settings[SCENE_HALF]

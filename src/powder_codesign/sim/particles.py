@@ -51,6 +51,7 @@ class ParticleSystem:
         self.nbr = np.zeros((n, self.config.max_neighbours), dtype=np.int64)
         self.nbr_count = np.zeros(n, dtype=np.int64)
         self.build_pos = np.full((n, 3), 1e9)
+        self.slip = np.zeros((n, self.config.max_neighbours, 3))
         self.substep = 0
         self.pitch = 0.0
 
@@ -63,9 +64,9 @@ class ParticleSystem:
         if self.threads > 1:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
             kernel = K.run_substeps_parallel
-        done = kernel(self.pos, self.vel, self.state, self.removal, np.ascontiguousarray(schedule),
-                              self.settings, self.material, self.grid.values, self.grid.origin,
-                              self.grid.spacing, self.nbr, self.nbr_count, self.build_pos, settle, self.substep)
+        done = kernel(self.pos, self.vel, self.state, self.removal, np.ascontiguousarray(schedule), self.settings,
+                      self.material, self.grid.values, self.grid.origin, self.grid.spacing, self.nbr, self.nbr_count,
+                      self.build_pos, settle, self.substep, self.slip)
         self.substep += done
         self.pitch = float(schedule[done - 1, K.THETA])
         if self.nbr_count.max(initial=0) > self.config.max_neighbours:

@@ -1,0 +1,28 @@
+"""The shipped library reproduces its targets: one parameter set per material re-measured with a fresh
+seed lands within ±2° of the target AoR (the full check of all sets: ``python -m
+powder_codesign.sim.calibrate --check``)."""
+
+from __future__ import annotations
+
+import pytest
+
+from powder_codesign.sim.calibrate import ACCEPT_DEG, SHIPPED, check_library, default_library_path, read_library
+
+
+def test_library_holds_the_shipped_materials_at_production_settings():
+    config, materials = read_library(default_library_path())
+    from powder_codesign.sim.config import fidelity_config
+
+    assert config == fidelity_config("low")
+    by_name = {m.name: m for m in materials}
+    assert set(SHIPPED) <= set(by_name)
+    for name, target in SHIPPED.items():
+        m = by_name[name]
+        assert m.aor_deg == target and len(m.parameter_sets) == 7
+        assert all(abs(a - target) <= ACCEPT_DEG for a in m.measured_aor_deg), name
+
+
+@pytest.mark.parametrize("name", list(SHIPPED))
+def test_a_library_set_re_measures_within_2_degrees(name):
+    (row,) = check_library(names=[name], sets=[3], seed=31_000)
+    assert row.ok, f"{name}: re-measured {row.angles_deg} against {row.target_deg}"
