@@ -9,6 +9,7 @@ import click
 from powder_codesign import __version__
 from powder_codesign.cli.common import run_cli
 from powder_codesign.cli.demo import demo
+from powder_codesign.cli.deploy import deploy_command, export_policy_command
 from powder_codesign.cli.design import design
 from powder_codesign.cli.materials import materials
 from powder_codesign.cli.simulate import simulate
@@ -30,6 +31,8 @@ cli.add_command(simulate)
 cli.add_command(materials)
 cli.add_command(train_command)
 cli.add_command(evaluate_command)
+cli.add_command(export_policy_command)
+cli.add_command(deploy_command)
 
 
 def main(argv: list[str] | None = None) -> None:

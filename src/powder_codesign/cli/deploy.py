@@ -1,0 +1,190 @@
+"""``powder-codesign export-policy`` and ``powder-codesign deploy`` (SPEC §7)."""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import click
+
+from powder_codesign.cli.common import JSON_OPTION, design_options, emit, progress, resolve_design
+from powder_codesign.deploy.balance import BalanceError
+from powder_codesign.deploy.sartorius import PARITIES, SartoriusConfig
+
+ROBOTS = ("sim",)
+#: The empty vial on the simulated balance's pan (mg); tared before the dose.
+VIAL_MG = 12_000.0
+
+
+@click.command("export-policy")
+@click.option("--run", "run_folder", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Folder of a trained run (<root>/<key>/seed-<n>).")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="The ONNX file to write (FILE.onnx); its sidecar FILE.onnx.json goes beside it.")
+@click.option("--opset", type=click.IntRange(17, 20), default=17, show_default=True, help="ONNX opset.")
+@JSON_OPTION
+def export_policy_command(run_folder: Path, out: Path, opset: int, as_json: bool) -> None:
+    """Export a trained policy's deterministic action to ONNX, checked against PyTorch."""
+    from powder_codesign.deploy.onnx_export import export_policy, load_run
+
+    if out.suffix != ".onnx":
+        raise click.BadParameter(f"{str(out)!r} must end in .onnx", param_hint="--out")
+    run = load_run(run_folder)
+    progress(f"exporting {run_folder} to {out}")
+    sidecar = export_policy(run, out, opset=opset)
+    result = {"onnx": str(out), "sidecar": str(out) + ".json", "design": sidecar.design_key,
+              "run": sidecar.run_folder, "episodes": sidecar.run_state.get("episodes"), "opset": sidecar.opset,
+              "max_abs_diff": sidecar.check["max_abs_diff"], "scaling": sidecar.to_dict()["scaling"]}
+    emit(result, as_json, lambda r: f"{r['onnx']} (+ {Path(r['sidecar']).name}): design {r['design']}, "
+                                    f"{r['episodes']} episodes, opset {r['opset']}, "
+                                    f"max |ONNX − torch| {r['max_abs_diff']:.2g}")
+
+
+def _balance_spec(text: str) -> str | None:
+    """``None`` for the simulated balance, else the serial port of ``serial:PORT``."""
+    if text == "sim":
+        return None
+    if text.startswith("serial:") and text[len("serial:"):].strip():
+        return text[len("serial:"):].strip()
+    raise click.BadParameter(f"{text!r} is not allowed; use 'sim' or 'serial:PORT' (e.g. serial:/dev/ttyUSB0)",
+                             param_hint="--balance")
+
+
+def _step_line(r: dict[str, Any]) -> str:
+    return (f"step {r['step']:2d}  reading {r['reading_mg']:8.2f} mg{'' if r['stable'] else ' (unstable)'}  "
+            f"pitch {r['pitch_deg']:5.2f}°  action ({r['action_incline']:+.3f}, {r['action_shake']:+.3f})  "
+            f"incline {r['incline_deg']:+.2f}°  shake {r['shake_mm']:.2f} mm")
+
+
+@click.command("deploy")
+@click.option("--policy", "policy_file", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="An exported policy (FILE.onnx with FILE.onnx.json beside it).")
+@click.option("--balance", "balance_spec", default="sim", show_default=True, metavar="sim|serial:PORT",
+              help="'sim': a simulated Sartorius weighing what the simulated robot dispenses (the twin); "
+                   "'serial:PORT': a Sartorius balance (SBI) on a serial port, e.g. serial:/dev/ttyUSB0.")
+@click.option("--baud", type=int, default=None,
+              help=f"Serial balance: baud rate (default {SartoriusConfig.baudrate}).")
+@click.option("--parity", type=click.Choice(PARITIES), default=None,
+              help=f"Serial balance: parity (default {SartoriusConfig.parity}).")
+@click.option("--robot", "robot_spec", default="sim", show_default=True, metavar="sim",
+              help="The robot: only 'sim' (the simulated digital twin) for now; no driver for a real arm yet.")
+@click.option("--target-mg", type=float, default=15.0, show_default=True, help="Target dose in mg.")
+@click.option("--steps", type=click.IntRange(min=1), default=None,
+              help="Steps of the dose (default: the task's, 10).")
+@design_options
+@click.option("--material", default=None, metavar="NAME",
+              help="Twin's powder: a material of the library (default: the first the policy was trained on).")
+@click.option("--parameter-set", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Which calibrated parameter set of --material.")
+@click.option("--friction", type=click.FloatRange(min=0), default=None,
+              help="Twin's powder instead of --material: static and dynamic friction F (other parameters default).")
+@click.option("--load-mg", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Twin's initial load of the standard tool in mg, scaled with capacity (default: the middle "
+                   "of the training range).")
+@click.option("--fidelity", type=click.Choice(["low", "high"]), default=None,
+              help="Twin's fidelity (default: the policy's training fidelity).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Twin's seed.")
+@click.option("--stable-timeout", type=click.FloatRange(min=0), default=5.0, show_default=True,
+              help="Seconds each reading waits for a stable value before taking an unstable one.")
+@click.option("--log", "log_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Step log written as it goes: JSON Lines, or CSV for a .csv name.")
+@JSON_OPTION
+def deploy_command(policy_file, balance_spec, baud, parity, robot_spec, target_mg, steps, preset, depth, width,
+                   spikes, material, parameter_set, friction, load_mg, fidelity, seed, stable_timeout, log_file,
+                   as_json) -> int:
+    """Dispense one dose in the closed loop: balance → policy → robot, logging every step."""
+    from powder_codesign.deploy.loop import DoseAborted, dispense
+    from powder_codesign.deploy.onnx_policy import OnnxPolicy
+
+    port = _balance_spec(balance_spec)
+    if robot_spec not in ROBOTS:
+        raise click.BadParameter(f"{robot_spec!r} is not supported; only 'sim' (the simulated digital twin) is "
+                                 "available for now", param_hint="--robot")
+    if port is None and (baud is not None or parity is not None):
+        raise click.UsageError("--baud and --parity apply to a serial balance (--balance serial:PORT) only")
+    if material is not None and friction is not None:
+        raise click.UsageError("give at most one of --material and --friction")
+    if not target_mg > 0:
+        raise click.BadParameter(f"{target_mg!r} must be positive", param_hint="--target-mg")
+    config = SartoriusConfig(port=port, baudrate=baud or SartoriusConfig.baudrate,
+                             parity=parity or SartoriusConfig.parity) if port is not None else None
+    from powder_codesign.deploy.sartorius import SartoriusBalance
+    from powder_codesign.deploy.sim_balance import SimulatedSartorius
+    from powder_codesign.deploy.sim_robot import SimulatedRobot
+    from powder_codesign.morphology import ToolDesign
+    from powder_codesign.sim.config import fidelity_config
+
+    policy = OnnxPolicy(policy_file)
+    card = policy.sidecar
+    explicit = any(v is not None for v in (preset, depth, width, spikes))
+    design = ToolDesign.from_dict(card.design) if not explicit else resolve_design(preset, depth, width, spikes)
+    steps = steps or int(card.task.get("steps", 10))
+    params, powder = _powder(material, parameter_set, friction, card.task.get("materials") or [])
+    fidelity = fidelity or card.task.get("fidelity") or "low"
+    load = load_mg if load_mg is not None else sum(card.task.get("load_mg", [40.0, 60.0])) / 2
+    n_particles = max(1, round(load * design.capacity() / ToolDesign().capacity()
+                               / fidelity_config(fidelity).particle_mass_mg))
+    with contextlib.ExitStack() as stack:
+        if config is not None:  # open a real balance first: a wrong port is a bad argument
+            try:
+                balance = stack.enter_context(SartoriusBalance(config))
+            except BalanceError as exc:
+                raise click.UsageError(str(exc)) from None
+        warnings = []
+        if design.key != card.design_key:
+            warnings.append(f"the policy was trained for design {card.design_key}, deploying it on {design.key}")
+        lo, hi = card.task.get("target_mg", [None, None])
+        if lo is not None and not lo <= target_mg <= hi:
+            warnings.append(f"target {target_mg:g} mg is outside the policy's training targets [{lo:g}, {hi:g}] mg")
+        if config is not None:
+            warnings.append("a real balance with the simulated robot: the balance does not see the twin's powder")
+        for warning in warnings:
+            progress(f"warning: {warning}")
+        progress(f"twin: {design.key}, {powder}, {n_particles} particles ({fidelity} fidelity); balance: "
+                 f"{'simulated Sartorius' if port is None else port}; target {target_mg:g} mg in {steps} steps")
+        robot = stack.enter_context(SimulatedRobot.from_design(design, params, fidelity=fidelity,
+                                                               n_particles=n_particles, seed=seed,
+                                                               settle_after_incline=False))
+        if config is None:
+            pan = stack.enter_context(SimulatedSartorius(robot.mass_source(vial_mg=VIAL_MG), decimals=5))
+            balance = stack.enter_context(SartoriusBalance(SartoriusConfig(port=pan.port)))
+
+        def show(record: Any) -> None:
+            line = _step_line(asdict(record))
+            if as_json:
+                progress(line)
+            else:
+                click.echo(line)
+
+        try:
+            result = dispense(policy, balance, robot, target_mg, steps, log_file, stable_timeout_s=stable_timeout,
+                              on_step=show)
+        except DoseAborted as exc:
+            if as_json:
+                emit(exc.to_dict() | {"target_mg": target_mg}, True, str)
+            else:
+                click.echo(f"powder-codesign: error: {exc}", err=True)
+            return 1
+    summary = result.to_dict() | {"policy": str(policy_file), "design": design.key, "powder": powder,
+                                  "twin": {"fidelity": fidelity, "n_particles": n_particles,
+                                           "dispensed_mg": robot.dispensed_mg, "spilled_mg": robot.spilled_mg}}
+    emit(summary, as_json, lambda s: (f"final {s['final_mg']:.2f} mg{'' if s['final_stable'] else ' (unstable)'}"
+                                      f", target {s['target_mg']:g} mg, error {s['error_mg']:.2f} mg"
+                                      + (f"; log {s['log']}" if s["log"] else "")))
+    return 0
+
+
+def _powder(material: str | None, parameter_set: int, friction: float | None, trained: list[str]):
+    """The twin's particle parameters and a label for them."""
+    from powder_codesign.sim.materials import ParticleParams, get_material
+
+    if friction is not None:
+        return ParticleParams(friction_static=friction, friction_dynamic=friction), f"friction {friction:g}"
+    name = material or (trained[0] if trained else "sand")
+    found = get_material(name)
+    if parameter_set >= len(found.parameter_sets):
+        raise click.BadParameter(f"{parameter_set} is not allowed; {name} has parameter sets "
+                                 f"0–{len(found.parameter_sets) - 1}", param_hint="--parameter-set")
+    return found.parameter_sets[parameter_set], f"{name} (parameter set {parameter_set})"
