@@ -21,9 +21,18 @@ DEMO_DESIGNS = ("standard", "simbohb-b")
     show_default=True,
     help="Folder for the demo's files.",
 )
+@click.option("--search", "run_search", is_flag=True,
+              help="Run a short similarity-BOHB search on the demo preset instead (minutes; OUT/search).")
 @JSON_OPTION
-def demo(out: Path, as_json: bool) -> None:
-    """Export and render the standard tool and the paper's design B; print their figures."""
+def demo(out: Path, run_search: bool, as_json: bool) -> None:
+    """Export and render the standard tool and the paper's design B; print their figures.
+
+    With ``--search``: a short similarity-BOHB search; prints the best design, its error and its STL."""
+    if run_search:
+        from powder_codesign.cli.search import human_demo, search_demo
+
+        emit(search_demo(out / "search"), as_json, human_demo)
+        return
     designs = {name: ToolDesign.preset(name) for name in DEMO_DESIGNS}
     exported = {name: export_design(d, out, name=name) for name, d in designs.items()}
     result = {"designs": exported, "similarity": similarity(*designs.values())}

@@ -12,6 +12,7 @@ from powder_codesign.cli.demo import demo
 from powder_codesign.cli.deploy import deploy_command, export_policy_command
 from powder_codesign.cli.design import design
 from powder_codesign.cli.materials import materials
+from powder_codesign.cli.search import grid_command, search_command
 from powder_codesign.cli.simulate import simulate
 from powder_codesign.cli.train import evaluate_command, train_command
 
@@ -31,6 +32,8 @@ cli.add_command(simulate)
 cli.add_command(materials)
 cli.add_command(train_command)
 cli.add_command(evaluate_command)
+cli.add_command(grid_command)
+cli.add_command(search_command)
 cli.add_command(export_policy_command)
 cli.add_command(deploy_command)
 

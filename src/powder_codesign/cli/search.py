@@ -1,0 +1,139 @@
+"""``powder-codesign grid`` and ``powder-codesign search`` (SPEC §5)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import click
+
+from powder_codesign.cli.common import JSON_OPTION, emit, progress
+from powder_codesign.morphology import ToolDesign
+from powder_codesign.search.config import PRESET_NAMES, SearchConfig, preset
+
+
+def load_config(preset_name: str | None, config_file: Path | None) -> SearchConfig:
+    """The preset, or the file (which may name its own ``preset``), or the paper's settings."""
+    if config_file is not None:
+        return SearchConfig.load(config_file, base=preset_name)
+    return preset(preset_name or "paper")
+
+
+def _not_implemented(workers: int | None, scheduler: str | None) -> None:
+    if workers is not None and workers != 1:
+        raise click.UsageError(f"--workers {workers}: parallel trials are not implemented yet; only 1 runs")
+    if scheduler is not None:
+        raise click.UsageError("--scheduler: Dask distributed runs are not implemented yet")
+
+
+PRESET_OPTION = click.option("--preset", "preset_name", type=click.Choice(PRESET_NAMES), default=None,
+                             help="Settings preset (default: paper).")
+CONFIG_OPTION = click.option("--config", "config_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+                             default=None, help="A YAML or TOML file of search settings (may name a preset).")
+RESUME_OPTION = click.option("--resume", is_flag=True, help="Continue the run in --out (finished work is kept).")
+
+
+def _out_option(default: str):
+    return click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path(default),
+                        show_default=True, help="Run folder.")
+
+
+def _human_search(r: dict[str, Any]) -> str:
+    lines = [f"{r['trials']} trials ({r['warm_starts']} warm-started), {r['unique_configurations']} unique "
+             f"configurations, {r['episodes_spent']}/{r['total_episodes']} episodes; stopped: {r['stopped']}"]
+    for b in r["best"]:
+        lines.append(f"#{b['rank']} {b['key']}  error {b['error_mg']:.3f} mg at {b['budget']} episodes  STL {b['stl']}")
+    return "\n".join(lines)
+
+
+@click.command("search")
+@PRESET_OPTION
+@CONFIG_OPTION
+@click.option("--similarity/--no-similarity", default=None,
+              help="Similarity-accelerated BOHB (paper Algorithm 1); default from the settings.")
+@click.option("--budget-episodes", type=click.IntRange(min=1), default=None,
+              help="Total training episodes (every seed counted) that end the search.")
+@click.option("--grid", "grid_dir", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
+              help="A grid run whose results warm-start the search (default: run the grid in OUT/grid when the "
+                   "settings ask for a grid warm start).")
+@click.option("--no-grid", is_flag=True, help="No grid warm start.")
+@click.option("--workers", type=int, default=None, help="Parallel trials (only 1 is implemented).")
+@click.option("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler (not implemented yet).")
+@RESUME_OPTION
+@_out_option("runs/search")
+@JSON_OPTION
+def search_command(preset_name, config_file, similarity, budget_episodes, grid_dir, no_grid, workers, scheduler,
+                   resume, out, as_json) -> None:
+    """BOHB co-design search (SMAC3, Hyperband η, n seeds per trial); progress on stderr."""
+    from powder_codesign.search import run_search
+
+    _not_implemented(workers, scheduler)
+    config = load_config(preset_name, config_file)
+    changes: dict[str, Any] = {}
+    if similarity is not None:
+        changes["use_similarity"] = similarity
+    if budget_episodes is not None:
+        changes["total_episodes"] = budget_episodes
+    if no_grid:
+        if grid_dir is not None:
+            raise click.UsageError("--grid and --no-grid exclude each other")
+        changes["grid_warm_start"] = False
+    if grid_dir is not None:
+        changes["grid_warm_start"] = True
+    config = replace(config, **changes)
+    summary = run_search(config, out, resume=resume, grid_dir=grid_dir, log=progress)
+    emit(summary, as_json, _human_search)
+
+
+@click.command("grid")
+@PRESET_OPTION
+@CONFIG_OPTION
+@click.option("--designs", default=None, metavar="NAMES",
+              help="Comma-separated preset names or design keys (default: the 27 grid designs).")
+@RESUME_OPTION
+@_out_option("runs/grid")
+@JSON_OPTION
+def grid_command(preset_name, config_file, designs, resume, out, as_json) -> None:
+    """Grid search: train every grid design with n seeds, evaluate in both fidelities."""
+    from powder_codesign.search import run_grid
+
+    config = load_config(preset_name, config_file)
+    chosen = None
+    if designs:
+        chosen = [_design(name.strip()) for name in designs.split(",") if name.strip()]
+    summary = run_grid(config, out, designs=chosen, resume=resume, log=progress)
+    summary.pop("results")
+    emit(summary, as_json, lambda r: f"{r['designs']} designs, {r['episodes']} episodes; best {r['best']} "
+                                     f"({r['best_error_mg']:.3f} mg); results in {r['run']}/results.csv")
+
+
+def _design(name: str) -> ToolDesign:
+    if name.startswith("d") and "-w" in name:
+        return ToolDesign.from_key(name)
+    return ToolDesign.preset(name)
+
+
+def search_demo(out: Path, budget_episodes: int | None = None) -> dict[str, Any]:
+    """A short similarity-BOHB search on the ``demo`` preset in *out* (an existing demo run is resumed)."""
+    import time
+
+    from powder_codesign.search import run_search
+
+    config = preset("demo")
+    if budget_episodes is not None:
+        config = replace(config, total_episodes=budget_episodes)
+    started = time.monotonic()
+    summary = run_search(config, out, resume=True, log=progress)
+    summary["seconds"] = round(time.monotonic() - started, 1)
+    return summary
+
+
+def human_demo(r: dict[str, Any]) -> str:
+    lines = [f"similarity BOHB (demo preset): {r['trials']} trials, {r['warm_starts']} warm-started, "
+             f"{r['unique_configurations']} unique designs, {r['episodes_spent']} episodes, {r['seconds']} s"]
+    if r["best"]:
+        b = r["best"][0]
+        lines.append(f"best design {b['key']}: error {b['error_mg']:.3f} mg after {b['budget']} episodes")
+        lines.append(f"STL: {b['stl']}")
+    return "\n".join(lines)

@@ -1,0 +1,185 @@
+"""BOHB (paper §IV-C, SPEC §5.2) and similarity BOHB (§5.3) with SMAC3's multi-fidelity facade, ask/tell.
+
+- SMAC proposes (configuration, budget); budgets such as 333.33 are rounded to whole episodes.
+- SMAC's intensifier uses one seed; the n SAC seeds are trained inside the trial, the cost is their mean.
+- The grid's results are told to SMAC as warm-start points at their budget (no retraining), after the
+  first ask, so that the intensifier does not queue them again at b_min.
+- The search ends when the next trial would exceed the total episode budget (every seed counted).
+- Resume: the run's registry (``trials.jsonl``) is the truth, not SMAC's files. Each session opens a new
+  SMAC output folder (``smac/session-<n>``, so SMAC never finds a changed scenario and never prompts) and
+  replays: SMAC is seeded, so it asks the same trials again given the same answers, and every trial
+  the registry holds is told from it without training. A trial that was running at the kill has no
+  record: it is asked again and resumes its training checkpoint.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+from typing import Any
+
+from powder_codesign.morphology import ToolDesign, configuration_space
+from powder_codesign.search.config import SearchConfig
+from powder_codesign.search.grid import grid_records, run_grid
+from powder_codesign.search.objective import Log, Objective, stderr_log
+from powder_codesign.search.registry import Registry, TrialRecord
+from powder_codesign.search.run import prepare_run
+from powder_codesign.utils.io import atomic_write_json, atomic_write_text
+
+MAX_ASKS = 1_000_000  # a guard only: the episode budget ends the search
+
+
+def _dummy_target(config: Any, seed: int = 0, budget: float = 0.0) -> float:
+    raise RuntimeError("trials run through ask/tell")  # pragma: no cover
+
+
+def make_smac(config: SearchConfig, out: Path, name: str):
+    """SMAC3's MultiFidelityFacade (random forest, EI, Hyperband) for *config* in ``out/smac/<name>``."""
+    from smac import MultiFidelityFacade, Scenario
+    from smac.main.config_selector import ConfigSelector
+
+    scenario = Scenario(configuration_space(seed=config.seed), deterministic=True, n_trials=MAX_ASKS,
+                        min_budget=config.b_min, max_budget=config.b_max, seed=config.seed,
+                        output_directory=out / "smac", name=name)
+    initial = (MultiFidelityFacade.get_initial_design(scenario) if config.n_initial is None
+               else MultiFidelityFacade.get_initial_design(scenario, n_configs=config.n_initial))
+    return MultiFidelityFacade(
+        scenario, _dummy_target, overwrite=False, logging_level=40,
+        intensifier=MultiFidelityFacade.get_intensifier(scenario, eta=config.eta),
+        initial_design=initial,
+        config_selector=ConfigSelector(scenario, retrain_after=config.retrain_after, min_trials=config.min_trials),
+        acquisition_maximizer=MultiFidelityFacade.get_acquisition_maximizer(scenario, challengers=config.challengers),
+    )
+
+
+def _mean(values: list[float] | None) -> float | None:
+    return sum(values) / len(values) if values else None
+
+
+def _new_session(out: Path) -> str:
+    folder = out / "smac"
+    n = 1 + sum(1 for p in folder.glob("session-*")) if folder.exists() else 1
+    return f"session-{n}"
+
+
+def _warm_start_records(config: SearchConfig, out: Path, registry: Registry, grid_dir: Path | None,
+                        log: Log) -> list[TrialRecord]:
+    """The grid's results as ``warmstart`` records of this run (running the grid first if it has none)."""
+    if not config.grid_warm_start and grid_dir is None:
+        return []
+    if grid_dir is None:
+        grid_dir = out / "grid"
+        log(f"search: grid warm start from {grid_dir}")
+        run_grid(config, grid_dir, resume=True, log=log)
+    elif not (Path(grid_dir) / Registry.FILENAME).exists():
+        raise ValueError(f"grid: {str(grid_dir)!r} holds no grid run (no {Registry.FILENAME})")
+    grid_dir = Path(grid_dir)
+    existing = {r.key for r in registry if r.kind == "warmstart"}
+    for g in grid_records(grid_dir):
+        if g.key in existing:
+            continue
+        snapshot = str((grid_dir / g.snapshot).resolve()) if g.snapshot else None
+        registry.append(TrialRecord(
+            index=registry.next_index(), kind="warmstart", key=g.key, design=g.design, budget=g.budget,
+            seeds=g.seeds, episodes=[0] * len(g.seeds), total_episodes=g.total_episodes, lineage=None,
+            snapshot=snapshot, score=_mean(g.scores.get(config.fidelity)), scores=g.scores,
+            per_material=g.per_material))
+        existing.add(g.key)
+    return [r for r in registry if r.kind == "warmstart"]
+
+
+def run_search(config: SearchConfig, out: str | Path, resume: bool = False, grid_dir: str | Path | None = None,
+               log: Log = stderr_log, best_stl: int = 3) -> dict[str, Any]:
+    """BOHB (or similarity BOHB with ``config.use_similarity``) in run folder *out*; returns the summary.
+
+    :param grid_dir: a grid run whose results warm-start the optimiser; without it, with
+        ``config.grid_warm_start``, the grid runs first in ``<out>/grid`` (resumably).
+    :param best_stl: how many of the best designs get an STL file in ``<out>/best``.
+    """
+    from ConfigSpace import Configuration
+    from smac.runhistory.dataclasses import TrialInfo, TrialValue
+    from smac.runhistory.enumerations import StatusType
+
+    if config.workers != 1:
+        raise ValueError(f"workers: {config.workers} parallel trials are not implemented yet; allowed is 1")
+    out = Path(out)
+    prepare_run(out, config, "search", resume, extra={"grid": None if grid_dir is None else str(grid_dir)})
+    registry = Registry(out)
+    warm = _warm_start_records(config, out, registry, None if grid_dir is None else Path(grid_dir), log)
+    objective = Objective(config, out, registry, kind="trial", log=log)
+    session = _new_session(out)
+    smac = make_smac(config, out, session)
+    space = smac.scenario.configspace
+    replayed = sum(1 for r in registry if r.kind == "trial")
+    log(f"search: {'similarity ' if config.use_similarity else ''}BOHB in {out} ({session}; "
+        f"{replayed} finished trials to replay; rungs {list(config.rungs)}; "
+        f"{config.total_episodes} episodes in all)")
+    stop = "ask limit"
+    info = smac.ask()
+    for w in warm:  # after the first ask: SMAC's surrogate sees them, its intensifier does not queue them
+        if w.score is not None:
+            smac.tell(TrialInfo(Configuration(space, values=w.tool.to_configuration_values()), budget=float(w.budget),
+                                seed=info.seed), TrialValue(cost=w.score))
+    for _ in range(MAX_ASKS):
+        design = ToolDesign.from_configuration(info.config)
+        budget = max(1, round(info.budget))
+        record = objective.cached(design, budget)
+        if record is None:
+            cost = objective.plan(design, budget).episodes_per_seed * len(objective.seeds)
+            spent = registry.episodes_spent()
+            if spent + cost > config.total_episodes:
+                stop = (f"episode budget: {spent} of {config.total_episodes} spent, the next trial needs {cost}")
+                break
+            record = objective(design, budget, smac_budget=float(info.budget))
+            write_progress(out, registry)
+        if record.status == "ok" and record.score is not None:
+            smac.tell(info, TrialValue(cost=record.score))
+        else:
+            smac.tell(info, TrialValue(cost=math.inf, status=StatusType.CRASHED))
+        info = smac.ask()
+    log(f"search: stopped ({stop})")
+    write_progress(out, registry)
+    return summarise(out, registry, config, stop, best_stl)
+
+
+def write_progress(out: Path, registry: Registry) -> Path:
+    """``progress.csv``: after each trial, episodes spent and unique configurations explored so far."""
+    text = io.StringIO()
+    writer = csv.writer(text)
+    writer.writerow(["trial", "key", "budget", "episodes", "episodes_spent", "unique_configurations",
+                     "error_mg", "best_error_mg", "warm_start"])
+    spent, seen, best = 0, set(), math.inf
+    for r in registry:
+        if r.kind != "trial":
+            continue
+        spent += r.episodes_spent
+        seen.add(r.key)
+        if r.score is not None:
+            best = min(best, r.score)
+        writer.writerow([r.index, r.key, r.budget, r.episodes_spent, spent, len(seen),
+                         "" if r.score is None else f"{r.score:.6g}", "" if math.isinf(best) else f"{best:.6g}",
+                         r.warm_start or ""])
+    return atomic_write_text(out / "progress.csv", text.getvalue())
+
+
+def summarise(out: Path, registry: Registry, config: SearchConfig, stop: str, best_stl: int) -> dict[str, Any]:
+    """Write ``summary.json`` and the best designs' STL files; return the summary."""
+    best = registry.best(n=best_stl)
+    files = []
+    for rank, r in enumerate(best, 1):
+        path = out / "best" / f"{rank}-{r.key}.stl"
+        if not path.exists():
+            r.tool.to_stl(path)
+        files.append({"rank": rank, "key": r.key, "design": r.design, "budget": r.budget, "error_mg": r.score,
+                      "per_material": r.per_material.get(config.fidelity, {}), "stl": str(path)})
+    trials = [r for r in registry if r.kind == "trial"]
+    summary = {
+        "run": str(out), "similarity": config.use_similarity, "trials": len(trials),
+        "warm_starts": sum(1 for r in trials if r.warm_start), "episodes_spent": registry.episodes_spent(),
+        "total_episodes": config.total_episodes, "unique_configurations": registry.unique_configurations(),
+        "crashed": sum(1 for r in trials if r.status == "crashed"), "stopped": stop, "best": files,
+    }
+    atomic_write_json(out / "summary.json", summary)
+    return summary

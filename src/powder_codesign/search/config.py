@@ -1,0 +1,240 @@
+"""Search configuration (SPEC §5): budgets, seeds, similarity, evaluation, environment and SAC settings.
+
+Loaded from YAML or TOML; unknown keys are errors. Presets: ``demo`` (minutes on a laptop) and ``paper``
+(the paper's settings, §5.2).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from powder_codesign.morphology.similarity import check_weights
+from powder_codesign.train import SACSettings
+from powder_codesign.utils.config import from_mapping
+
+FIDELITIES = ("low", "high")
+PRESET_NAMES = ("demo", "paper")
+# Fields that may change when a run is resumed (they do not change what a trial computes).
+RESUMABLE_FIELDS = frozenset({"total_episodes", "workers"})
+
+
+def _tuple(value: Any) -> tuple | None:
+    return None if value is None else tuple(value)
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """Settings of a grid search and a (similarity-)BOHB search.
+
+    :param b_min: smallest training budget of a Hyperband rung, in episodes.
+    :param b_max: largest training budget, in episodes.
+    :param eta: successive-halving proportion η.
+    :param n_seeds: SAC seeds trained per configuration inside one trial (the cost is their mean score).
+    :param total_episodes: episodes (every seed counted) after which the search ends.
+    :param use_similarity: similarity-accelerated BOHB (paper Algorithm 1).
+    :param sigma: similarity threshold σ for a warm start.
+    :param phi: fraction φ of the budget trained after a warm start.
+    :param similarity_weights: α, β, γ of the similarity (§1.1).
+    :param eval_episodes: evaluation episodes per material.
+    :param fidelity: fidelity of training and of the search's evaluations.
+    :param load_mg: initial load of the standard tool (low, high) in mg; ``None``: the environment default.
+    :param target_mg: target dose in mg.
+    :param materials: materials drawn per episode; ``None``: the four in-distribution ones.
+    :param sac: SAC hyperparameters.
+    :param seed: seed of the optimiser (SAC seeds are ``seed … seed + n_seeds − 1``, evaluations use it too).
+    :param workers: parallel trials (only 1 is implemented).
+    :param checkpoint_every: episodes between training checkpoints.
+    :param min_trials: observations a budget needs before SMAC's surrogate is trained on it.
+    :param retrain_after: configurations SMAC proposes before retraining the surrogate.
+    :param challengers: random challengers of SMAC's acquisition maximiser.
+    :param n_initial: SMAC's initial random design size (``None``: SMAC's default, 10 per hyperparameter).
+    :param grid_budget: training budget of each grid design (``None``: ``b_max``).
+    :param grid_seeds: seeds per grid design.
+    :param grid_fidelities: fidelities the grid is evaluated in.
+    :param grid_warm_start: give the grid's results to BOHB as warm-start points.
+    """
+
+    b_min: int = 330
+    b_max: int = 3000
+    eta: int = 3
+    n_seeds: int = 2
+    total_episodes: int = 200_000
+    use_similarity: bool = False
+    sigma: float = 0.85
+    phi: float = 0.33
+    similarity_weights: tuple[float, float, float] = (0.5, 0.3, 0.2)
+    eval_episodes: int = 10
+    fidelity: str = "low"
+    load_mg: tuple[float, float] | None = None
+    target_mg: float = 15.0
+    materials: tuple[str, ...] | None = None
+    sac: SACSettings = field(default_factory=SACSettings)
+    seed: int = 0
+    workers: int = 1
+    checkpoint_every: int = 50
+    min_trials: int = 8
+    retrain_after: int = 8
+    challengers: int = 10_000
+    n_initial: int | None = 16
+    grid_budget: int | None = None
+    grid_seeds: int = 3
+    grid_fidelities: tuple[str, ...] = ("low", "high")
+    grid_warm_start: bool = True
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "load_mg", _tuple(self.load_mg))
+        object.__setattr__(self, "materials", _tuple(self.materials))
+        object.__setattr__(self, "similarity_weights", tuple(float(w) for w in self.similarity_weights))
+        object.__setattr__(self, "grid_fidelities", tuple(self.grid_fidelities))
+        if isinstance(self.sac, dict):
+            object.__setattr__(self, "sac", _sac(self.sac))
+        for name in ("b_min", "b_max", "eta", "n_seeds", "total_episodes", "eval_episodes", "workers",
+                     "checkpoint_every", "min_trials", "retrain_after", "challengers", "grid_seeds"):
+            _check_int(name, getattr(self, name), 2 if name == "eta" else 1)
+        for name in ("n_initial", "grid_budget"):
+            if getattr(self, name) is not None:
+                _check_int(name, getattr(self, name), 1)
+        if self.b_max < self.b_min:
+            raise ValueError(f"b_max: {self.b_max} is below b_min = {self.b_min}; allowed is b_max ≥ b_min")
+        for name in ("sigma", "phi"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1:
+                raise ValueError(f"{name}: {value!r} is outside the allowed range (0, 1]")
+        for name in ("use_similarity", "grid_warm_start"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: {getattr(self, name)!r} is not a boolean; allowed are true, false")
+        check_weights(self.similarity_weights)
+        if self.fidelity not in FIDELITIES:
+            raise ValueError(f"fidelity: {self.fidelity!r} is not one of {', '.join(FIDELITIES)}")
+        bad = [f for f in self.grid_fidelities if f not in FIDELITIES]
+        if bad or not self.grid_fidelities:
+            raise ValueError(f"grid_fidelities: {list(self.grid_fidelities)!r} must be a non-empty subset of "
+                             f"{', '.join(FIDELITIES)}")
+        if self.load_mg is not None and (len(self.load_mg) != 2 or not 0 < self.load_mg[0] <= self.load_mg[1]):
+            raise ValueError(f"load_mg: {self.load_mg!r} must be (low, high) with 0 < low ≤ high (mg)")
+        if not (isinstance(self.target_mg, (int, float)) and self.target_mg > 0):
+            raise ValueError(f"target_mg: {self.target_mg!r} must be a positive number of mg")
+        if self.materials is not None and not self.materials:
+            raise ValueError("materials: an empty list; give at least one material name or leave it out")
+
+    # ------------------------------------------------------------------------------ derived
+    @property
+    def grid_episodes(self) -> int:
+        """Training budget of each grid design."""
+        return self.b_max if self.grid_budget is None else self.grid_budget
+
+    @property
+    def seeds(self) -> tuple[int, ...]:
+        return tuple(range(self.seed, self.seed + self.n_seeds))
+
+    @property
+    def rungs(self) -> tuple[int, ...]:
+        """Hyperband budgets (whole episodes) from b_min up to b_max."""
+        s_max = math.floor(math.log(self.b_max / self.b_min, self.eta) + 1e-9)
+        return tuple(round(self.b_max * self.eta ** (k - s_max)) for k in range(s_max + 1))
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """Environment arguments of training and evaluation (except the fidelity)."""
+        kwargs: dict[str, Any] = {"target_mg": float(self.target_mg)}
+        if self.load_mg is not None:
+            kwargs["load_mg"] = tuple(float(v) for v in self.load_mg)
+        if self.materials is not None:
+            kwargs["materials"] = list(self.materials)
+        return kwargs
+
+    # ------------------------------------------------------------------------------ (de)serialisation
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        return json.loads(json.dumps(d))  # tuples → lists: the form files and run folders hold
+
+    @classmethod
+    def from_dict(cls, data: Any, section: str = "search") -> SearchConfig:
+        """From a plain mapping (a configuration file); ``preset: demo|paper`` starts from a preset."""
+        if not isinstance(data, dict):
+            raise ValueError(f"{section}: expected a mapping, got {type(data).__name__}")
+        data = dict(data)
+        base = preset(data.pop("preset")) if "preset" in data else cls()
+        allowed = {f.name for f in fields(cls)}
+        unknown = set(data) - allowed
+        if unknown:
+            raise ValueError(f"{section}: unknown key(s) {sorted(unknown)}; allowed are {sorted(allowed | {'preset'})}")
+        if "sac" in data:
+            sac = data["sac"]
+            if not isinstance(sac, dict):
+                raise ValueError(f"{section}.sac: expected a mapping, got {type(sac).__name__}")
+            data["sac"] = _sac({**asdict(base.sac), **sac}, f"{section}.sac")
+        return replace(base, **data)
+
+    @classmethod
+    def load(cls, path: str | Path, base: str | None = None) -> SearchConfig:
+        """From a YAML (``.yaml``/``.yml``) or TOML (``.toml``) file, on top of preset *base* if given."""
+        data = read_file(path)
+        if base is not None:
+            if "preset" in data and data["preset"] != base:
+                raise ValueError(f"preset: {path} names preset {data['preset']!r} but {base!r} was asked for")
+            data["preset"] = base
+        return cls.from_dict(data, section=str(path))
+
+    def differences(self, other: SearchConfig) -> list[str]:
+        """Names of the fields in which *other* differs, except those a resume may change."""
+        a, b = self.to_dict(), other.to_dict()
+        return sorted(k for k in a if a[k] != b[k] and k not in RESUMABLE_FIELDS)
+
+
+def read_file(path: str | Path) -> dict[str, Any]:
+    """The mapping a YAML or TOML settings file holds."""
+    path = Path(path)
+    text = path.read_text()
+    if path.suffix == ".toml":
+        try:
+            import tomllib  # Python ≥ 3.11
+        except ImportError:  # pragma: no cover
+            raise ValueError(f"{path}: TOML needs Python ≥ 3.11 here; use YAML instead") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{path}: not valid TOML ({exc})") from None
+    elif path.suffix in (".yaml", ".yml"):
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"{path}: not valid YAML ({exc})".replace("\n", " ")) from None
+        data = {} if data is None else data
+    else:
+        raise ValueError(f"config: {str(path)!r} has suffix {path.suffix!r}; allowed are .yaml, .yml, .toml")
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a mapping of settings, got {type(data).__name__}")
+    return data
+
+
+def _check_int(name: str, value: Any, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{name}: {value!r} must be an integer ≥ {minimum}")
+
+
+def _sac(data: dict[str, Any], section: str = "sac") -> SACSettings:
+    data = dict(data)
+    if "net_arch" in data:
+        data["net_arch"] = tuple(data["net_arch"])
+    return from_mapping(SACSettings, data, section)
+
+
+DEMO_SAC = SACSettings(net_arch=(64, 64), batch_size=64, learning_starts_episodes=1)
+
+
+def preset(name: str) -> SearchConfig:
+    """``demo``: tiny budgets, same code path (minutes on a laptop); ``paper``: SPEC §5.2."""
+    if name == "paper":
+        return SearchConfig()
+    if name == "demo":
+        return SearchConfig(b_min=1, b_max=9, eta=3, n_seeds=1, total_episodes=120, use_similarity=True,
+                            eval_episodes=2, load_mg=(6.0, 8.0), target_mg=2.0, sac=DEMO_SAC,
+                            checkpoint_every=10, min_trials=4, challengers=1000, n_initial=6,
+                            grid_seeds=1, grid_fidelities=("low",), grid_warm_start=False)
+    raise ValueError(f"preset: {name!r} is not a search preset; allowed are {', '.join(PRESET_NAMES)}")

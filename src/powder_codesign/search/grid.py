@@ -1,0 +1,69 @@
+"""Grid search (paper §IV-B, SPEC §5.1): every grid design trained with n seeds, evaluated in each fidelity.
+
+Results go to ``<run>/results.csv`` and ``results.json``; the run resumes from its registry.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from powder_codesign.morphology import ToolDesign
+from powder_codesign.morphology.presets import grid_designs
+from powder_codesign.search.config import SearchConfig
+from powder_codesign.search.objective import Log, Objective, stderr_log
+from powder_codesign.search.registry import Registry, TrialRecord
+from powder_codesign.search.run import prepare_run
+from powder_codesign.utils.io import atomic_write_json, atomic_write_text
+
+
+def grid_fidelities(config: SearchConfig) -> tuple[str, ...]:
+    """The grid's fidelities with the search's own first (it is the score BOHB is warm-started with)."""
+    return (config.fidelity, *(f for f in config.grid_fidelities if f != config.fidelity))
+
+
+def run_grid(config: SearchConfig, out: str | Path, designs: Sequence[ToolDesign] | None = None,
+             resume: bool = False, log: Log = stderr_log) -> dict[str, Any]:
+    """Train and evaluate *designs* (default: the 27 of :func:`grid_designs`); return the summary."""
+    out = Path(out)
+    designs = list(grid_designs() if designs is None else designs)
+    prepare_run(out, config, "grid", resume, extra={"designs": [d.key for d in designs]})
+    registry = Registry(out)
+    objective = Objective(config, out, registry, kind="grid", seeds=range(config.seed, config.seed + config.grid_seeds),
+                          fidelities=grid_fidelities(config), use_similarity=False, log=log)
+    records = []
+    for i, design in enumerate(designs):
+        log(f"grid: design {i + 1}/{len(designs)}")
+        records.append(objective(design, config.grid_episodes))
+    return write_results(out, records)
+
+
+def write_results(out: Path, records: list[TrialRecord]) -> dict[str, Any]:
+    rows = []
+    for r in records:
+        row: dict[str, Any] = {"key": r.key, "depth_scale": r.design["depth_scale"],
+                               "width_scale": r.design["width_scale"], "budget": r.budget,
+                               "seeds": len(r.seeds), "status": r.status}
+        for fidelity, scores in r.scores.items():
+            row[f"error_{fidelity}_mg"] = sum(scores) / len(scores)
+        rows.append(row)
+    columns = list(dict.fromkeys(k for row in rows for k in row))
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=columns)
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(out / "results.csv", text.getvalue())
+    ranked = sorted((r for r in records if r.score is not None), key=lambda r: r.score)  # type: ignore[arg-type]
+    summary = {"run": str(out), "designs": len(records), "episodes": sum(r.episodes_spent for r in records),
+               "results": [r.to_dict() for r in records],
+               "best": ranked[0].key if ranked else None, "best_error_mg": ranked[0].score if ranked else None}
+    atomic_write_json(out / "results.json", summary)
+    return summary
+
+
+def grid_records(grid_dir: str | Path) -> list[TrialRecord]:
+    """The finished grid records of a grid run folder."""
+    return [r for r in Registry(grid_dir) if r.kind == "grid" and r.status == "ok"]

@@ -1,0 +1,202 @@
+"""The objective of a trial: train n seeds of a design to a budget, evaluate, return the mean error.
+
+Policies live in ``<run>/policies/<lineage>/<key>/seed-<n>`` (:class:`~powder_codesign.train.TrainingRun`).
+A promotion to a higher budget continues the design's lineage from its checkpoint, so a configuration
+promoted to b_max has trained b_max episodes per seed in all. With similarity (paper Algorithm 1, SPEC
+§5.3) a design with a donor — another design trained to exactly the same budget b with S ≥ σ — starts a
+new lineage from the donor's policy and trains only ⌈φ·b⌉ episodes. Policies exactly at a budget are kept
+as snapshots (``<run>/policies/snapshots/b<b>/``) so that donors stay at b after their own promotion.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import sys
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from powder_codesign.morphology import ToolDesign
+from powder_codesign.morphology.similarity import similarity_matrix
+from powder_codesign.search.config import SearchConfig
+from powder_codesign.search.registry import Registry, TrialRecord
+from powder_codesign.train import TrainingRun, evaluate
+from powder_codesign.train import checkpoint as ckpt
+
+Log = Callable[[str], None]
+
+
+def stderr_log(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def quiet(message: str) -> None:
+    """A log that drops everything."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """How a trial will train: which lineage, from how many episodes to how many, from which donor."""
+
+    lineage: str
+    start: int
+    target: int
+    donor: TrialRecord | None = None
+    donor_similarity: float | None = None
+
+    @property
+    def episodes_per_seed(self) -> int:
+        return self.target - self.start
+
+
+class Objective:
+    """Trains and evaluates designs for one run folder, recording every trial in its registry.
+
+    :param config: the search settings.
+    :param run_dir: the run folder.
+    :param registry: the run's history; a new one on *run_dir* if ``None``.
+    :param kind: the kind of record written (``trial`` or ``grid``).
+    :param seeds: SAC seeds (default ``config.seeds``).
+    :param fidelities: evaluation fidelities; the first gives the score (default ``(config.fidelity,)``).
+    :param use_similarity: warm starts per Algorithm 1 (default ``config.use_similarity``).
+    :param log: progress sink (stderr by default).
+    """
+
+    def __init__(self, config: SearchConfig, run_dir: str | Path, registry: Registry | None = None, *,
+                 kind: str = "trial", seeds: Sequence[int] | None = None, fidelities: Sequence[str] | None = None,
+                 use_similarity: bool | None = None, log: Log = stderr_log):
+        self.config = config
+        self.run_dir = Path(run_dir)
+        self.registry = registry if registry is not None else Registry(self.run_dir)
+        self.kind = kind
+        self.seeds = tuple(config.seeds if seeds is None else seeds)
+        self.fidelities = tuple(fidelities or (config.fidelity,))
+        self.use_similarity = config.use_similarity if use_similarity is None else use_similarity
+        self.log = log
+        self.policies = self.run_dir / "policies"
+
+    # ------------------------------------------------------------------------------ planning
+    def donor(self, design: ToolDesign, budget: int) -> tuple[TrialRecord | None, float | None]:
+        """The most similar other design trained to exactly *budget* with S ≥ σ, and S (Algorithm 1 l. 10–12)."""
+        candidates = [r for r in self.registry.trained_at(budget) if r.key != design.key]
+        if not candidates:
+            return None, None
+        s = similarity_matrix([design], [r.tool for r in candidates], self.config.similarity_weights)[0]
+        best = int(np.argmax(s))
+        if s[best] < self.config.sigma:
+            return None, None
+        return candidates[best], float(s[best])
+
+    def plan(self, design: ToolDesign, budget: int) -> Plan:
+        """The training this trial needs (nothing is trained)."""
+        if self.use_similarity:
+            donor, s = self.donor(design, budget)
+            if donor is not None:
+                target = math.ceil(self.config.phi * budget)
+                return Plan(self._free_lineage(f"warm-b{budget}", design, target), 0, target, donor, s)
+        prev = self.registry.latest_below(design.key, budget)
+        if prev is not None and prev.lineage is not None:
+            start = max(prev.total_episodes)
+            return Plan(prev.lineage, start, start + budget - prev.budget)
+        return Plan(self._free_lineage("scratch", design, budget), 0, budget)
+
+    def _free_lineage(self, base: str, design: ToolDesign, target: int) -> str:
+        """*base*, or *base*-2, … : the first lineage whose runs of *design* are not beyond *target*.
+
+        A run below *target* is a trial interrupted by a kill: it is resumed, not restarted."""
+        for n in range(1, 1000):
+            name = base if n == 1 else f"{base}-{n}"
+            states = [ckpt.read(self.policies / name / design.key / f"seed-{seed}") for seed in self.seeds]
+            if all(state is None or int(state["episodes"]) <= target for state in states):
+                return name
+        raise RuntimeError(f"{self.policies}: no free lineage for {design.key}")
+
+    # ------------------------------------------------------------------------------ running
+    def cached(self, design: ToolDesign, budget: int) -> TrialRecord | None:
+        return self.registry.find(design.key, budget, kinds=(self.kind,))
+
+    def __call__(self, design: ToolDesign, budget: int, smac_budget: float | None = None) -> TrialRecord:
+        """The record of *design* trained to *budget* (cached if this run has it already)."""
+        budget = int(budget)
+        record = self.cached(design, budget)
+        if record is not None:
+            return record
+        plan = self.plan(design, budget)
+        started = time.monotonic()
+        how = (f"warm start from {plan.donor.key} (S = {plan.donor_similarity:.3f})" if plan.donor
+               else f"episodes {plan.start} → {plan.target}")
+        self.log(f"[{self.kind} {self.registry.next_index()}] {design.key} budget {budget}: {how}, "
+                 f"seeds {list(self.seeds)}")
+        try:
+            runs = [self._train(design, seed, i, plan) for i, seed in enumerate(self.seeds)]
+            scores, per_material = self._evaluate(design, runs)
+            score: float | None = float(np.mean(scores[self.fidelities[0]]))
+            status = "ok"
+            snapshot = self._snapshot(design, budget, plan)
+        except Exception:  # a crashed trial is recorded (SMAC gets CRASHED) and the search goes on
+            self.log(f"[{self.kind}] {design.key} budget {budget} crashed:\n{traceback.format_exc()}")
+            scores, per_material, score, status, snapshot = {}, {}, None, "crashed", None
+        record = TrialRecord(
+            index=self.registry.next_index(), kind=self.kind, key=design.key, design=design.to_dict(),
+            budget=budget, seeds=list(self.seeds), episodes=[plan.episodes_per_seed] * len(self.seeds),
+            total_episodes=[plan.target] * len(self.seeds), lineage=plan.lineage if status == "ok" else None,
+            snapshot=snapshot, score=score, warm_start=plan.donor.key if plan.donor else None,
+            warm_similarity=plan.donor_similarity, scores=scores, per_material=per_material, status=status,
+            seconds=round(time.monotonic() - started, 3), smac_budget=smac_budget)
+        self.registry.append(record)
+        if score is not None:
+            self.log(f"[{self.kind} {record.index}] {design.key} budget {budget}: error {score:.3f} mg "
+                     f"({record.episodes_spent} episodes, {record.seconds:.1f} s)")
+        return record
+
+    def training_run(self, root: Path, design: ToolDesign, seed: int) -> TrainingRun:
+        return TrainingRun(root, design, seed, fidelity=self.config.fidelity, env_kwargs=self.config.env_kwargs(),
+                           settings=self.config.sac, checkpoint_every=self.config.checkpoint_every)
+
+    def _train(self, design: ToolDesign, seed: int, i: int, plan: Plan) -> TrainingRun:
+        run = self.training_run(self.policies / plan.lineage, design, seed)
+        warm = None
+        if plan.donor is not None:
+            donor_seed = plan.donor.seeds[i % len(plan.donor.seeds)]
+            warm = self.training_run(self._resolve(plan.donor.snapshot), plan.donor.tool, donor_seed)
+        run.train(plan.target, warm_start=warm, progress=False)
+        return run
+
+    def _evaluate(self, design: ToolDesign, runs: list[TrainingRun]
+                  ) -> tuple[dict[str, list[float]], dict[str, dict[str, float]]]:
+        scores: dict[str, list[float]] = {}
+        per_material: dict[str, dict[str, float]] = {}
+        for fidelity in self.fidelities:
+            results = [evaluate(run.controller(), design, fidelity, episodes_per_material=self.config.eval_episodes,
+                                seed=self.config.seed, **self.config.env_kwargs()) for run in runs]
+            scores[fidelity] = [r.score for r in results]
+            per_material[fidelity] = {m: float(np.mean([np.mean(r.errors[m]) for r in results]))
+                                      for m in results[0].errors}
+        return scores, per_material
+
+    # ------------------------------------------------------------------------------ snapshots
+    def _resolve(self, path: str | None) -> Path:
+        assert path is not None
+        p = Path(path)
+        return p if p.is_absolute() else self.run_dir / p
+
+    def _snapshot(self, design: ToolDesign, budget: int, plan: Plan) -> str | None:
+        """Keep the policies at exactly *budget* (the lineage folder itself when it never moves on)."""
+        live = self.policies / plan.lineage
+        if self.kind == "grid" or budget >= self.config.b_max:
+            return str(live.relative_to(self.run_dir))
+        if not self.use_similarity:
+            return None
+        root = self.policies / "snapshots" / f"b{budget}"
+        target = root / design.key
+        tmp = root / f".{design.key}.tmp"
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copytree(live / design.key, tmp)
+        shutil.rmtree(target, ignore_errors=True)
+        tmp.rename(target)
+        return str(root.relative_to(self.run_dir))

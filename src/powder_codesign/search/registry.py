@@ -1,0 +1,171 @@
+"""Policy registry and history of a run (SPEC §5.3, §5.4), persisted as append-only JSONL.
+
+Each finished trial is one line of ``<run>/trials.jsonl``, written with a single ``write`` and ``fsync``;
+a line torn by a crash (the last one, without its newline) is ignored and cut off when the run resumes.
+A trial that was running when the process died has no line: it is retried, resuming its checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from powder_codesign.morphology import ToolDesign
+
+KINDS = ("trial", "grid", "warmstart")
+STATUSES = ("ok", "crashed")
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    """One finished trial: a design trained with some seeds to a budget, and its evaluation.
+
+    :param index: position in the history (0, 1, …).
+    :param kind: ``trial`` (BOHB), ``grid``, or ``warmstart`` (a grid result given to BOHB, no training).
+    :param key: design key.
+    :param design: the design as a dict.
+    :param budget: nominal budget b in episodes (the Hyperband rung).
+    :param seeds: SAC seeds.
+    :param episodes: episodes trained in this trial, per seed (what the trial cost).
+    :param total_episodes: episodes each seed's policy has had in all after this trial.
+    :param lineage: folder under ``<run>/policies`` holding the live training runs this trial continued.
+    :param snapshot: folder (relative to the run, or absolute) holding the policies exactly at ``budget``.
+    :param warm_start: key of the design this trial was warm-started from (similarity BOHB), else ``None``.
+    :param warm_similarity: S(design, donor).
+    :param score: mean over seeds of the evaluation error L in mg (the cost); ``None`` if it crashed.
+    :param scores: per fidelity, per seed scores.
+    :param per_material: per fidelity, material → mean error over seeds and episodes.
+    :param status: ``ok`` or ``crashed``.
+    :param seconds: wall time.
+    :param smac_budget: the budget SMAC asked for (a float such as 333.33).
+    """
+
+    index: int
+    kind: str
+    key: str
+    design: dict[str, Any]
+    budget: int
+    seeds: list[int]
+    episodes: list[int]
+    total_episodes: list[int]
+    lineage: str | None
+    snapshot: str | None
+    score: float | None
+    warm_start: str | None = None
+    warm_similarity: float | None = None
+    scores: dict[str, list[float]] = field(default_factory=dict)
+    per_material: dict[str, dict[str, float]] = field(default_factory=dict)
+    status: str = "ok"
+    seconds: float = 0.0
+    smac_budget: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"kind: {self.kind!r} is not one of {', '.join(KINDS)}")
+        if self.status not in STATUSES:
+            raise ValueError(f"status: {self.status!r} is not one of {', '.join(STATUSES)}")
+
+    @property
+    def tool(self) -> ToolDesign:
+        return ToolDesign.from_dict(self.design)
+
+    @property
+    def episodes_spent(self) -> int:
+        """Episodes this trial trained, every seed counted."""
+        return int(sum(self.episodes))
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class Registry:
+    """The history ``H`` and policy registry ``P`` of one run folder."""
+
+    FILENAME = "trials.jsonl"
+
+    def __init__(self, run_dir: str | Path):
+        self.run_dir = Path(run_dir)
+        self.path = self.run_dir / self.FILENAME
+        self.records: list[TrialRecord] = []
+        self._load()
+
+    def _load(self) -> None:
+        if not self.path.exists():
+            return
+        data = self.path.read_bytes()
+        good = 0
+        for line in data.splitlines(keepends=True):
+            if not line.endswith(b"\n"):
+                break  # a torn last line
+            try:
+                self.records.append(TrialRecord(**json.loads(line)))
+            except (json.JSONDecodeError, TypeError, ValueError) as exc:
+                raise ValueError(f"{self.path}: line {len(self.records) + 1} is not a trial record ({exc})") from None
+            good += len(line)
+        if good < len(data):
+            with open(self.path, "r+b") as fh:
+                fh.truncate(good)
+
+    # ------------------------------------------------------------------------------ writing
+    def next_index(self) -> int:
+        return len(self.records)
+
+    def append(self, record: TrialRecord) -> TrialRecord:
+        """Persist *record* (one line, flushed and synced) and add it to the history."""
+        if record.index != len(self.records):
+            raise ValueError(f"index: {record.index} is not the next index {len(self.records)}")
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        line = (json.dumps(record.to_dict(), sort_keys=True) + "\n").encode("utf-8")
+        with open(self.path, "ab") as fh:
+            fh.write(line)
+            fh.flush()
+            os.fsync(fh.fileno())
+        self.records.append(record)
+        return record
+
+    # ------------------------------------------------------------------------------ queries
+    def __iter__(self) -> Iterator[TrialRecord]:
+        return iter(self.records)
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def find(self, key: str, budget: int, kinds: tuple[str, ...] = ("trial", "grid")) -> TrialRecord | None:
+        """The finished record of *key* at exactly *budget* (the latest if several)."""
+        for record in reversed(self.records):
+            if record.key == key and record.budget == budget and record.kind in kinds:
+                return record
+        return None
+
+    def latest_below(self, key: str, budget: int) -> TrialRecord | None:
+        """The trained record of *key* with the highest budget below *budget* (what a promotion continues)."""
+        below = [r for r in self.records if r.key == key and r.budget < budget and r.kind == "trial"
+                 and r.status == "ok" and r.lineage is not None]
+        return max(below, key=lambda r: (r.budget, r.index)) if below else None
+
+    def trained_at(self, budget: int) -> list[TrialRecord]:
+        """Records whose policies were trained to exactly *budget* and are kept (the donors of §5.3)."""
+        return [r for r in self.records if r.budget == budget and r.status == "ok" and r.snapshot is not None]
+
+    def episodes_spent(self, kinds: tuple[str, ...] = ("trial",)) -> int:
+        """Training episodes of all records of *kinds*, every seed counted."""
+        return sum(r.episodes_spent for r in self.records if r.kind in kinds)
+
+    def unique_configurations(self, kinds: tuple[str, ...] = ("trial",)) -> int:
+        return len({r.key for r in self.records if r.kind in kinds})
+
+    def best(self, kinds: tuple[str, ...] = ("trial",), n: int = 1) -> list[TrialRecord]:
+        """The *n* best designs at the highest budget any of them reached (one record per design)."""
+        ok = [r for r in self.records if r.kind in kinds and r.status == "ok" and r.score is not None]
+        if not ok:
+            return []
+        top = max(r.budget for r in ok)
+        by_key: dict[str, TrialRecord] = {}
+        for r in ok:
+            if r.budget == top:
+                by_key[r.key] = r
+        return sorted(by_key.values(), key=lambda r: r.score)[:n]  # type: ignore[arg-type, return-value]

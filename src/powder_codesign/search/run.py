@@ -1,0 +1,39 @@
+"""Run folders (SPEC §5.4): ``run.json`` records the job and its configuration; a resume must match it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from powder_codesign import __version__
+from powder_codesign.search.config import SearchConfig
+from powder_codesign.utils.io import atomic_write_json
+
+RUN_FILE = "run.json"
+
+
+def prepare_run(out: Path, config: SearchConfig, job: str, resume: bool, extra: dict[str, Any] | None = None) -> None:
+    """Create the run folder *out*, or check that the run it holds is the same job with the same settings.
+
+    Without *resume*, a folder that already holds a run is an error (nothing is overwritten); with it, a
+    configuration that differs in anything but the total budget or the workers is an error too."""
+    out = Path(out)
+    path = out / RUN_FILE
+    extra = extra or {}
+    if path.exists():
+        import json
+
+        saved = json.loads(path.read_text())
+        if not resume:
+            raise ValueError(f"out: {str(out)!r} already holds a {saved.get('job')} run; pass --resume to continue "
+                             f"it or choose another --out")
+        if saved.get("job") != job:
+            raise ValueError(f"out: {str(out)!r} holds a {saved.get('job')} run, not a {job} run")
+        old = SearchConfig.from_dict(saved["config"])
+        changed = old.differences(config) + sorted(k for k in extra if saved.get("extra", {}).get(k) != extra[k])
+        if changed:
+            raise ValueError(f"resume: the settings {', '.join(changed)} differ from those {str(out)!r} was started "
+                             f"with; only total_episodes and workers may change (use a new --out otherwise)")
+    elif out.exists() and any(p.name != "grid" for p in out.iterdir()):
+        raise ValueError(f"out: {str(out)!r} exists and is not a run folder; choose an empty or new folder")
+    atomic_write_json(path, {"job": job, "config": config.to_dict(), "extra": extra, "version": __version__})

@@ -1,0 +1,43 @@
+"""``powder-codesign grid`` and ``search`` through the real entry point."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+
+def run(*args: str, env=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "powder_codesign.cli.main", *args], capture_output=True,
+                          text=True, timeout=600, env=env)
+
+
+def test_unimplemented_and_bad_options_fail_in_one_line(tmp_path):
+    for args, message in [(("search", "--workers", "2"), "--workers 2: parallel trials are not implemented"),
+                          (("search", "--scheduler", "tcp://x:8786"), "--scheduler: Dask"),
+                          (("search", "--preset", "fast"), "'fast' is not one of"),
+                          (("grid", "--designs", "nope", "--out", str(tmp_path / "g")), "preset: 'nope'")]:
+        proc = run(*args)
+        assert proc.returncode == 2, proc.stderr
+        assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_grid_and_search_with_a_settings_file(tmp_path):
+    env = dict(os.environ, POWDER_CODESIGN_CACHE=str(tmp_path / "cache"))
+    settings = tmp_path / "tiny.yaml"
+    settings.write_text("preset: demo\nmaterials: [salt]\neval_episodes: 1\ngrid_budget: 1\nn_initial: 2\n"
+                        "challengers: 100\nsac: {net_arch: [16, 16], batch_size: 16}\n")
+    proc = run("grid", "--config", str(settings), "--designs", "standard", "--out", str(tmp_path / "grid"), "--json",
+               env=env)
+    assert proc.returncode == 0, proc.stderr
+    grid = json.loads(proc.stdout)
+    assert grid["designs"] == 1 and grid["best"] == "d1.00-w1.00-s00000000000000"
+    proc = run("search", "--config", str(settings), "--budget-episodes", "2", "--out", str(tmp_path / "s"), "--json",
+               env=env)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert summary["episodes_spent"] <= 2 and summary["similarity"] is True
+    assert "search: stopped (episode budget" in proc.stderr
+    proc = run("search", "--config", str(settings), "--out", str(tmp_path / "s"))
+    assert proc.returncode == 2 and "pass --resume" in proc.stderr

@@ -1,0 +1,46 @@
+"""Shared fixtures of the search tests: tiny settings and a fake (instant) training and evaluation."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from powder_codesign.search import Objective, preset
+from powder_codesign.train import SACSettings
+
+TINY_SAC = SACSettings(net_arch=(16, 16), batch_size=16, learning_starts_episodes=1)
+
+
+@pytest.fixture(autouse=True)
+def _bed_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("POWDER_CODESIGN_CACHE", str(tmp_path / "cache"))
+
+
+@pytest.fixture
+def tiny():
+    """Real training and evaluation at the smallest sizes."""
+    return replace(preset("demo"), materials=("salt",), eval_episodes=1, sac=TINY_SAC, challengers=200,
+                   n_initial=4, min_trials=3)
+
+
+def fake_score(design) -> float:
+    return round(design.depth_scale * design.width_scale + sum(design.spikes) / 14, 6)
+
+
+@pytest.fixture
+def fake(monkeypatch):
+    """Instant trials: no training, a score that is a function of the design; records what was trained."""
+    trained: list[tuple[str, int, int]] = []
+
+    def _train(self, design, seed, i, plan):
+        trained.append((design.key, plan.start, plan.target))
+        return None
+
+    def _evaluate(self, design, runs):
+        return {f: [fake_score(design)] * len(runs) for f in self.fidelities}, {}
+
+    monkeypatch.setattr(Objective, "_train", _train)
+    monkeypatch.setattr(Objective, "_evaluate", _evaluate)
+    monkeypatch.setattr(Objective, "_snapshot", lambda self, design, budget, plan: f"policies/{plan.lineage}")
+    return trained

@@ -1,0 +1,83 @@
+"""BOHB through SMAC3's ask/tell: budgets, the episode budget, warm starts, resume after a kill."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import replace
+
+import pytest
+
+from powder_codesign.morphology.presets import grid_designs
+from powder_codesign.search import Objective, Registry, run_grid, run_search
+from tests.search.conftest import fake_score
+
+
+def _trials(out):
+    return [(r.key, r.budget, r.episodes, r.score) for r in Registry(out) if r.kind == "trial"]
+
+
+def test_search_stops_at_the_episode_budget_and_resumes_after_a_kill(tmp_path, tiny, fake, monkeypatch):
+    config = replace(tiny, total_episodes=24, use_similarity=False)
+    full = run_search(config, tmp_path / "full", log=lambda m: None)
+    reference = _trials(tmp_path / "full")
+    assert full["episodes_spent"] <= 24 and "episode budget" in full["stopped"]
+    assert {b for _, b, _, _ in reference} <= {1, 3, 9} and any(b == 9 for _, b, _, _ in reference)
+    assert len({(k, b) for k, b, _, _ in reference}) == len(reference)  # no (design, budget) twice
+    # a promoted design trains only the difference: every design's episodes sum to its highest budget
+    for key in {k for k, _, _, _ in reference}:
+        assert sum(e[0] for k, _, e, _ in reference if k == key) == max(b for k, b, _, _ in reference if k == key)
+
+    original = Objective._train
+    calls = {"n": 0}
+
+    def dies_at_the_sixth_trial(self, design, seed, i, plan):
+        calls["n"] += 1
+        if calls["n"] == 6:
+            raise KeyboardInterrupt
+        return original(self, design, seed, i, plan)
+
+    monkeypatch.setattr(Objective, "_train", dies_at_the_sixth_trial)
+    out = tmp_path / "killed"
+    with pytest.raises(KeyboardInterrupt):
+        run_search(config, out, log=lambda m: None)
+    assert len(_trials(out)) == 5
+    with pytest.raises(ValueError, match="already holds a search run; pass --resume"):
+        run_search(config, out, log=lambda m: None)
+    with pytest.raises(ValueError, match="settings eta differ"):
+        run_search(replace(config, eta=2), out, resume=True, log=lambda m: None)
+    fake.clear()
+    resumed = run_search(config, out, resume=True, log=lambda m: None)
+    assert _trials(out) == reference  # every finished trial once, the same episodes spent
+    assert resumed["episodes_spent"] == full["episodes_spent"]
+    assert len(fake) == len(reference) - 5  # only the unfinished trials trained
+    assert (out / "smac" / "session-2").is_dir()
+    rows = list(csv.DictReader((out / "progress.csv").read_text().splitlines()))
+    assert int(rows[-1]["episodes_spent"]) == resumed["episodes_spent"]
+    assert int(rows[-1]["unique_configurations"]) == resumed["unique_configurations"]
+    # a larger budget on resume continues the same search
+    more = run_search(replace(config, total_episodes=40), out, resume=True, log=lambda m: None)
+    assert _trials(out)[: len(reference)] == reference and more["episodes_spent"] > full["episodes_spent"]
+
+
+def test_grid_results_warm_start_the_search_without_retraining(tmp_path, tiny, fake):
+    config = replace(tiny, grid_seeds=2, grid_fidelities=("low", "high"), total_episodes=6)
+    designs = grid_designs()[:4]
+    grid = run_grid(config, tmp_path / "grid", designs=designs, log=lambda m: None)
+    assert grid["designs"] == 4 and grid["best"] == min(designs, key=fake_score).key
+    assert len(fake) == 8  # 4 designs × 2 seeds
+    fake.clear()
+    summary = run_search(config, tmp_path / "search", grid_dir=tmp_path / "grid", log=lambda m: None)
+    warm = [r for r in Registry(tmp_path / "search") if r.kind == "warmstart"]
+    assert [r.key for r in warm] == [d.key for d in designs] and all(r.budget == config.b_max for r in warm)
+    assert {k for k, _, _ in fake}.isdisjoint(r.key for r in warm)  # never retrained
+    assert summary["episodes_spent"] == sum(t - s for _, s, t in fake) <= 6
+
+
+def test_tiny_real_search_end_to_end(tmp_path, tiny):
+    config = replace(tiny, total_episodes=5, n_initial=3)
+    summary = run_search(config, tmp_path, log=lambda m: None, best_stl=1)
+    assert summary["trials"] >= 3 and summary["episodes_spent"] <= 5 and summary["crashed"] == 0
+    best = summary["best"][0]
+    assert best["error_mg"] >= 0 and (tmp_path / "best").is_dir() and best["stl"].endswith(".stl")
+    assert json.loads((tmp_path / "summary.json").read_text())["best"][0]["key"] == best["key"]

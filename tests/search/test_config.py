@@ -1,0 +1,59 @@
+"""SearchConfig: presets, files, validation."""
+
+from __future__ import annotations
+
+import pytest
+
+from powder_codesign.search import SearchConfig, preset
+
+
+def test_presets():
+    paper = preset("paper")
+    assert (paper.eta, paper.b_min, paper.b_max, paper.n_seeds, paper.total_episodes) == (3, 330, 3000, 2, 200_000)
+    assert paper.grid_warm_start and paper.rungs == (333, 1000, 3000)
+    demo = preset("demo")
+    assert demo.rungs == (1, 3, 9) and demo.use_similarity and demo.env_kwargs()["load_mg"] == (6.0, 8.0)
+    with pytest.raises(ValueError, match=r"preset: 'fast'.*demo, paper"):
+        preset("fast")
+
+
+def test_yaml_and_toml_files(tmp_path):
+    y = tmp_path / "s.yaml"
+    y.write_text("preset: demo\nb_max: 27\nmaterials: [salt, sand]\nsac:\n  batch_size: 32\n")
+    config = SearchConfig.load(y)
+    assert config.b_max == 27 and config.materials == ("salt", "sand") and config.sac.batch_size == 32
+    assert config.sac.net_arch == preset("demo").sac.net_arch  # the rest of the preset's SAC settings stay
+    t = tmp_path / "s.toml"
+    t.write_text("n_seeds = 3\nsigma = 0.9\nload_mg = [6, 8]\n[sac]\nnet_arch = [32, 32]\n")
+    config = SearchConfig.load(t, base="demo")
+    assert (config.n_seeds, config.sigma, config.load_mg, config.sac.net_arch) == (3, 0.9, (6, 8), (32, 32))
+    assert SearchConfig.from_dict(config.to_dict()) == config
+
+
+@pytest.mark.parametrize(("data", "message"), [
+    ({"b_mn": 3}, r"unknown key\(s\) \['b_mn'\]"),
+    ({"sac": {"lr": 1}}, r"sac: unknown field\(s\) \['lr'\]"),
+    ({"eta": 1}, "eta: 1 must be an integer ≥ 2"),
+    ({"b_min": 10, "b_max": 9}, "b_max: 9 is below b_min"),
+    ({"sigma": 1.5}, r"sigma: 1.5 is outside the allowed range \(0, 1\]"),
+    ({"phi": 0}, "phi: 0 is outside"),
+    ({"fidelity": "mid"}, "fidelity: 'mid' is not one of low, high"),
+    ({"n_seeds": 1.5}, "n_seeds: 1.5 must be an integer"),
+    ({"use_similarity": "yes"}, "use_similarity: 'yes' is not a boolean"),
+    ({"similarity_weights": [0.5, 0.5, 0.5]}, "weights"),
+    ({"load_mg": [8, 6]}, "load_mg"),
+])
+def test_validation_names_field_value_and_allowed(data, message):
+    with pytest.raises(ValueError, match=message):
+        SearchConfig.from_dict(data)
+
+
+def test_bad_files(tmp_path):
+    bad = tmp_path / "s.json"
+    bad.write_text("{}")
+    with pytest.raises(ValueError, match=r"allowed are \.yaml, \.yml, \.toml"):
+        SearchConfig.load(bad)
+    y = tmp_path / "s.yaml"
+    y.write_text("preset: paper\n")
+    with pytest.raises(ValueError, match="names preset 'paper' but 'demo'"):
+        SearchConfig.load(y, base="demo")
