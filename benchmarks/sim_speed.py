@@ -43,10 +43,10 @@ def episode(design: ToolDesign, fidelity: str, bed: np.ndarray, threads: int) ->
     work = 0
     start = time.perf_counter()
     for incline, shake in ACTIONS:
-        before = sim.substep
+        before = sim.simulated  # substeps the kernel ran (not the balance waits, which only advance the clock)
         in_scene = int(sim.in_scene.sum())
         result = sim.step(incline, shake)
-        work += (sim.substep - before) * in_scene  # an upper bound: particles leave during the step
+        work += (sim.simulated - before) * in_scene  # an upper bound: particles leave during the step
     return time.perf_counter() - start, work, result.dispensed_mg
 
 

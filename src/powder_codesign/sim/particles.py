@@ -37,6 +37,7 @@ class ParticleSystem:
         self.pos = np.zeros((0, 3))
         self.state = np.zeros(0, dtype=np.int8)
         self.substep = 0
+        self.simulated = 0  # substeps the kernel ran (the clock may also advance without simulating)
         self.pitch = 0.0
 
     def load(self, positions: np.ndarray, params: ParticleParams) -> None:
@@ -53,6 +54,7 @@ class ParticleSystem:
         self.build_pos = np.full((n, 3), 1e9)
         self.slip = np.zeros((n, self.config.max_neighbours, 3))
         self.substep = 0
+        self.simulated = 0
         self.pitch = 0.0
 
     def run(self, schedule: np.ndarray, settle: bool = False) -> int:
@@ -68,6 +70,7 @@ class ParticleSystem:
                       self.material, self.grid.values, self.grid.origin, self.grid.spacing, self.nbr, self.nbr_count,
                       self.build_pos, settle, self.substep, self.slip)
         self.substep += done
+        self.simulated += done
         self.pitch = float(schedule[done - 1, K.THETA])
         if self.nbr_count.max(initial=0) > self.config.max_neighbours:
             raise RuntimeError(f"neighbour lists overflowed ({self.nbr_count.max()} > max_neighbours="
