@@ -54,6 +54,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--design", default="standard")
+    parser.add_argument("--particles", type=int, action="append",
+                        help="particle counts to run (repeatable; default: half, default and double load)")
     args = parser.parse_args()
     design = ToolDesign.preset(args.design)
     low = fidelity_config("low")
@@ -62,7 +64,7 @@ def main() -> None:
     print("| particles | mass mg | fidelity | threads | episode s | M particle-substeps/s | dispensed mg |"
           " bed overlap mean / max |")
     print("|---|---|---|---|---|---|---|---|")
-    for n in (DEFAULT_PARTICLES // 2, DEFAULT_PARTICLES, DEFAULT_PARTICLES * 2):
+    for n in args.particles or (DEFAULT_PARTICLES // 2, DEFAULT_PARTICLES, DEFAULT_PARTICLES * 2):
         bed = settled_bed(design, POWDER, n, low)
         mean, worst = overlap(bed, low.radius_mm)
         for fidelity in ("low", "high"):

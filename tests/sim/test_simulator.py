@@ -107,3 +107,16 @@ def test_overflowing_neighbour_lists_are_an_error_not_silent():
     sim.load(lattice_fill(design, 300, config.radius_mm, np.random.default_rng(0)), FREE)
     with pytest.raises(RuntimeError, match="max_neighbours"):
         sim.hold(0.01)
+
+
+def test_two_threads_give_the_same_result_as_one():
+    design = ToolDesign()
+    config = fidelity_config("low")
+    bed = settled_bed(design, FREE, 400, config)
+    runs = []
+    for threads in (1, 2):
+        sim = PowderSim(design, config, seed=0, threads=threads)
+        sim.load(bed, FREE)
+        runs.append((run_actions(sim, [(8.0, 3.0)] * 3), sim.pos.copy()))
+    assert runs[0][0] == runs[1][0]
+    assert np.array_equal(runs[0][1], runs[1][1])

@@ -12,6 +12,7 @@ Particle state codes: 0 in the scene, 1 dispensed (fell below the tool), 2 lost 
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 from numba import njit, prange
@@ -370,5 +371,16 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
 
 _build_neighbours = njit(cache=True, error_model="numpy")(_build_neighbours_impl)
 run_substeps = njit(cache=True, error_model="numpy")(_run_substeps_impl)
+
+
+def _renamed(func, name: str):
+    """A copy of *func* under another name: numba's on-disk cache is keyed by the function's name and
+    line, not by the ``parallel`` flag, so the serial and parallel kernels need distinct names."""
+    copy = types.FunctionType(func.__code__, func.__globals__, name, func.__defaults__, func.__closure__)
+    copy.__qualname__ = name
+    return copy
+
+
 # the same kernel with its per-particle loops spread over numba's threads (Jacobi: identical results)
-run_substeps_parallel = njit(cache=True, parallel=True, error_model="numpy")(_run_substeps_impl)
+run_substeps_parallel = njit(cache=True, parallel=True, error_model="numpy")(
+    _renamed(_run_substeps_impl, "_run_substeps_parallel_impl"))
