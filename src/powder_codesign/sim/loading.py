@@ -15,7 +15,7 @@ from powder_codesign.sim.config import SimConfig
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.utils.io import atomic_write_bytes
 
-BED_VERSION = 1
+BED_VERSION = 2  # bump when the solver's physics changes: cached beds settled by older kernels are stale
 SETTLE_SECONDS = 1.0
 
 
