@@ -9,6 +9,8 @@ from gymnasium.utils.env_checker import check_env
 
 import powder_codesign  # noqa: F401  (registers the environment)
 from powder_codesign import ToolDesign
+from powder_codesign.env import ENV_ID
+from powder_codesign.env.task import IN_DISTRIBUTION
 
 SMALL = {"load_mg": (6.0, 8.0), "target_mg": 2.0}  # 120–160 particles: fast
 
@@ -97,3 +99,17 @@ def test_rgb_rendering_shows_the_scene():
     frame = env.render()
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
     assert frame.std() > 5
+
+
+def test_maximal_actions_reach_the_default_dose_of_every_in_distribution_powder():
+    # SPEC §3: the defaults let a controller dispense 15 mg of every in-distribution material within 10
+    # steps (standard tool, mean load); and the 28° sand dispenses more than the 41° semolina.
+    env = gym.make(ENV_ID).unwrapped
+    dispensed = {}
+    for name in IN_DISTRIBUTION:
+        env.reset(seed=0, options={"material": name, "parameter_set": 0, "n_particles": 1000})
+        for _ in range(10):
+            *_, info = env.step(np.ones(2, dtype=np.float32))
+        dispensed[name] = info["dispensed_mg"]
+    assert min(dispensed.values()) >= 15.0, dispensed
+    assert dispensed["sand"] > dispensed["semolina"], dispensed
