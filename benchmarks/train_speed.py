@@ -1,0 +1,88 @@
+"""Training speed: SAC episodes per second on the weighing task (simulation + learning), and the share of
+the time spent in each, with 1 and 2 threads (numba for the simulator, PyTorch for the networks).
+
+    .venv/bin/python benchmarks/train_speed.py [--episodes 20] [--repeats 3] [--net 256,256]
+
+Each measurement is a real :class:`~powder_codesign.train.TrainingRun` of the standard tool in low
+fidelity (checkpoints included, in a temporary folder), learning from the second episode on. The time in
+``env.reset``/``env.step`` is the simulation; the rest (action sampling, gradient steps, buffer,
+checkpoints) is learning. Prints a Markdown table of medians over the repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from dataclasses import replace
+
+import gymnasium as gym
+
+from powder_codesign.train import SACSettings, TrainingRun
+
+
+class StepTimer(gym.Wrapper):
+    """Accumulates the wall time spent in the wrapped environment's ``reset`` and ``step``."""
+
+    seconds = 0.0
+
+    def reset(self, **kwargs):
+        start = time.perf_counter()
+        try:
+            return self.env.reset(**kwargs)
+        finally:
+            StepTimer.seconds += time.perf_counter() - start
+
+    def step(self, action):
+        start = time.perf_counter()
+        try:
+            return self.env.step(action)
+        finally:
+            StepTimer.seconds += time.perf_counter() - start
+
+
+class TimedRun(TrainingRun):
+    """A training run whose environment is timed."""
+
+    def make_env(self) -> gym.Env:
+        return StepTimer(super().make_env())
+
+
+def measure(threads: int, episodes: int, settings: SACSettings, seed: int) -> tuple[float, float]:
+    """Wall time and simulation time of training *episodes* episodes from scratch."""
+    settings = replace(settings, torch_threads=threads)
+    with tempfile.TemporaryDirectory() as root:
+        run = TimedRun(root, "standard", seed=seed, settings=settings, env_kwargs={"threads": threads},
+                       checkpoint_every=10)
+        StepTimer.seconds = 0.0
+        start = time.perf_counter()
+        run.train(episodes, progress=False)
+        return time.perf_counter() - start, StepTimer.seconds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--net", default="256,256", help="hidden layer widths")
+    parser.add_argument("--gradient-steps", type=int, default=1)
+    parser.add_argument("--threads", default="1,2")
+    args = parser.parse_args()
+    settings = SACSettings(net_arch=tuple(int(n) for n in args.net.split(",")), gradient_steps=args.gradient_steps,
+                           learning_starts_episodes=1)
+    measure(1, 2, settings, seed=0)  # warm-up: numba compiles or loads its cache, beds settle
+    print(f"SAC {args.net}, {args.gradient_steps} gradient step(s) per env step, {args.episodes} episodes, "
+          f"median of {args.repeats}")
+    print("| threads | episodes/s | s/episode | simulation | learning |")
+    print("|---|---|---|---|---|")
+    for threads in (int(t) for t in args.threads.split(",")):
+        runs = [measure(threads, args.episodes, settings, seed=r) for r in range(args.repeats)]
+        wall = statistics.median(w for w, _ in runs)
+        sim_share = statistics.median(s / w for w, s in runs)
+        print(f"| {threads} | {args.episodes / wall:.3f} | {wall / args.episodes:.2f} | {sim_share:.0%} | "
+              f"{1 - sim_share:.0%} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
