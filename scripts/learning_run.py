@@ -25,6 +25,13 @@ def _summary(result, seconds: float) -> dict:
     return {"score_mg": result.score, "per_material": result.per_material, "seconds": round(seconds, 1)}
 
 
+def _number_or_text(value: str) -> float | str:
+    try:
+        return float(value)
+    except ValueError:
+        return value
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/learning"))
@@ -34,15 +41,23 @@ def main() -> None:
     parser.add_argument("--episodes-per-material", type=int, default=10)
     parser.add_argument("--gradient-steps", type=int, default=1)
     parser.add_argument("--net", default="256,256", help="hidden layer widths")
+    parser.add_argument("--ent-coef", default="auto", help="a number (fixed α) or auto")
+    parser.add_argument("--target-entropy", default="auto", help="a number or auto")
+    parser.add_argument("--target-mg", type=float, default=15.0)
+    parser.add_argument("--load-mg", default=None, help="LOW,HIGH load of the standard tool (default: the env's)")
     parser.add_argument("--high", action="store_true", help="also evaluate in high fidelity at the last stage")
     args = parser.parse_args()
     stages = sorted(int(s) for s in args.stages.split(","))
-    settings = SACSettings(net_arch=tuple(int(n) for n in args.net.split(",")), gradient_steps=args.gradient_steps)
-    run = TrainingRun(args.out, args.design, seed=args.seed, settings=settings)
+    settings = SACSettings(net_arch=tuple(int(n) for n in args.net.split(",")), gradient_steps=args.gradient_steps,
+                           ent_coef=_number_or_text(args.ent_coef), target_entropy=_number_or_text(args.target_entropy))
+    task = {"target_mg": args.target_mg}
+    if args.load_mg:
+        task["load_mg"] = tuple(float(v) for v in args.load_mg.split(","))
+    run = TrainingRun(args.out, args.design, seed=args.seed, settings=settings, env_kwargs=task)
     path = args.out / "learning.json"
     record = json.loads(path.read_text()) if path.exists() else {"settings": vars(args) | {"out": str(args.out)},
                                                                     "stages": {}}
-    protocol = {"episodes_per_material": args.episodes_per_material, "seed": 12345}
+    protocol = {"episodes_per_material": args.episodes_per_material, "seed": 12345, **task}
     if "baseline" not in record:
         start = time.monotonic()
         record["baseline"] = _summary(evaluate(ScriptedController(), args.design, "low", **protocol),

@@ -76,3 +76,18 @@ def test_evaluation_protocol_and_the_scripted_baseline():
     scripted = evaluate(ScriptedController(), "standard", episodes_per_material=2, **SMALL)
     assert scripted.score < idle.score
     assert scripted.per_material["salt"]["mean_mg"] == pytest.approx(np.mean(scripted.errors["salt"]))
+
+
+@pytest.mark.parametrize(("field", "value"), [("ent_coef", "often"), ("ent_coef", -0.1), ("ent_coef", "auto_x"),
+                                              ("target_entropy", "low"), ("gradient_steps", 0)])
+def test_bad_sac_settings_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        SACSettings(**{field: value})
+
+
+def test_entropy_settings_reach_the_sac_model(tmp_path):
+    fixed = TrainingRun(tmp_path, "standard", env_kwargs=SMALL, settings=SACSettings(net_arch=(16, 16), ent_coef=0.01))
+    assert fixed._new_model(fixed.make_env()).ent_coef_tensor.item() == pytest.approx(0.01)
+    learnt = TrainingRun(tmp_path, "standard", env_kwargs=SMALL,
+                         settings=SACSettings(net_arch=(16, 16), target_entropy=-6.0))
+    assert learnt._new_model(learnt.make_env()).target_entropy == -6.0

@@ -40,6 +40,9 @@ class SACSettings:
     :param learning_starts_episodes: random-action episodes before learning starts (SB3: 100 steps).
     :param gamma: discount.
     :param tau: target-network averaging.
+    :param ent_coef: entropy coefficient α: a number (fixed) or ``"auto"`` (learnt; ``"auto_0.1"`` starts
+        it at 0.1), as in SB3.
+    :param target_entropy: the entropy the learnt α aims at: ``"auto"`` (−2, SB3's −dim(A)) or a number.
     :param torch_threads: PyTorch CPU threads (1: reproducible and, at these sizes, fastest).
     """
 
@@ -50,6 +53,8 @@ class SACSettings:
     learning_starts_episodes: int = 10
     gamma: float = 0.99
     tau: float = 0.005
+    ent_coef: float | str = "auto"
+    target_entropy: float | str = "auto"
     torch_threads: int = 1
 
     def __post_init__(self) -> None:
@@ -58,6 +63,21 @@ class SACSettings:
         for name in ("learning_rate", "batch_size", "gradient_steps", "torch_threads"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: {getattr(self, name)!r} must be positive")
+        if isinstance(self.ent_coef, str):
+            head, _, start = self.ent_coef.partition("_")
+            if head != "auto" or (start and not _is_positive_number(start)):
+                raise ValueError(f"ent_coef: {self.ent_coef!r} must be a positive number, 'auto' or 'auto_<start>'")
+        elif not self.ent_coef > 0:
+            raise ValueError(f"ent_coef: {self.ent_coef!r} must be a positive number, 'auto' or 'auto_<start>'")
+        if isinstance(self.target_entropy, str) and self.target_entropy != "auto":
+            raise ValueError(f"target_entropy: {self.target_entropy!r} must be a number or 'auto'")
+
+
+def _is_positive_number(text: str) -> bool:
+    try:
+        return float(text) > 0
+    except ValueError:
+        return False
 
 
 @dataclass
@@ -139,7 +159,8 @@ class TrainingRun:
         s = self.settings
         return SAC("MlpPolicy", env, learning_rate=s.learning_rate, batch_size=s.batch_size,
                    gradient_steps=s.gradient_steps, learning_starts=s.learning_starts_episodes * STEPS_PER_EPISODE,
-                   gamma=s.gamma, tau=s.tau, policy_kwargs={"net_arch": list(s.net_arch)}, seed=self.seed,
+                   gamma=s.gamma, tau=s.tau, ent_coef=s.ent_coef, target_entropy=s.target_entropy,
+                   policy_kwargs={"net_arch": list(s.net_arch)}, seed=self.seed,
                    device="cpu", tensorboard_log=str(self.folder / "tb"), verbose=0)
 
     def load_model(self, env: gym.Env | None = None):
