@@ -42,6 +42,18 @@ def test_a_torn_last_line_is_dropped_and_the_history_goes_on(tmp_path):
     assert [r.budget for r in Registry(tmp_path)] == [1, 3]
 
 
+def test_a_reader_that_does_not_repair_leaves_a_torn_line_in_place(tmp_path):
+    reg = Registry(tmp_path)
+    reg.append(record(0, ToolDesign(), 1))
+    with open(reg.path, "a") as fh:
+        fh.write('{"index": 1, "kind": "tri')
+    before = reg.path.read_bytes()
+    reader = Registry(tmp_path, repair=False)
+    assert len(reader) == 1 and reader.torn_bytes == len('{"index": 1, "kind": "tri')
+    assert reg.path.read_bytes() == before
+    assert Registry(tmp_path).torn_bytes == reader.torn_bytes and len(reg.path.read_bytes()) < len(before)
+
+
 def test_bad_records_are_refused(tmp_path):
     with pytest.raises(ValueError, match="kind: 'bohb' is not one of trial, grid, warmstart"):
         record(0, ToolDesign(), 1, kind="bohb")

@@ -83,17 +83,22 @@ class TrialRecord:
 
 
 class Registry:
-    """The history ``H`` and policy registry ``P`` of one run folder."""
+    """The history ``H`` and policy registry ``P`` of one run folder.
+
+    :param repair: cut a torn last line off the file (what a resuming run does); ``False`` only reads, so
+        that a reader (the report) never writes into a run that may still be going on.
+    """
 
     FILENAME = "trials.jsonl"
 
-    def __init__(self, run_dir: str | Path):
+    def __init__(self, run_dir: str | Path, repair: bool = True):
         self.run_dir = Path(run_dir)
         self.path = self.run_dir / self.FILENAME
         self.records: list[TrialRecord] = []
-        self._load()
+        self.torn_bytes = 0  # bytes of a torn last line that were ignored
+        self._load(repair)
 
-    def _load(self) -> None:
+    def _load(self, repair: bool) -> None:
         if not self.path.exists():
             return
         data = self.path.read_bytes()
@@ -106,7 +111,8 @@ class Registry:
             except (json.JSONDecodeError, TypeError, ValueError) as exc:
                 raise ValueError(f"{self.path}: line {len(self.records) + 1} is not a trial record ({exc})") from None
             good += len(line)
-        if good < len(data):
+        self.torn_bytes = len(data) - good
+        if repair and good < len(data):
             with open(self.path, "r+b") as fh:
                 fh.truncate(good)
 
