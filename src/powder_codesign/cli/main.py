@@ -12,6 +12,7 @@ from powder_codesign.cli.demo import demo
 from powder_codesign.cli.deploy import deploy_command, export_policy_command
 from powder_codesign.cli.design import design
 from powder_codesign.cli.materials import materials
+from powder_codesign.cli.report import report_command
 from powder_codesign.cli.search import grid_command, search_command
 from powder_codesign.cli.simulate import simulate
 from powder_codesign.cli.train import evaluate_command, train_command
@@ -34,6 +35,7 @@ cli.add_command(train_command)
 cli.add_command(evaluate_command)
 cli.add_command(grid_command)
 cli.add_command(search_command)
+cli.add_command(report_command)
 cli.add_command(export_policy_command)
 cli.add_command(deploy_command)
 

@@ -115,9 +115,11 @@ def _design(name: str) -> ToolDesign:
 
 
 def search_demo(out: Path, budget_episodes: int | None = None) -> dict[str, Any]:
-    """A short similarity-BOHB search on the ``demo`` preset in *out* (an existing demo run is resumed)."""
+    """A short similarity-BOHB search on the ``demo`` preset in *out* (an existing demo run is resumed), and
+    its report in ``out/report``."""
     import time
 
+    from powder_codesign.analysis import report
     from powder_codesign.search import run_search
 
     config = preset("demo")
@@ -126,6 +128,7 @@ def search_demo(out: Path, budget_episodes: int | None = None) -> dict[str, Any]
     started = time.monotonic()
     summary = run_search(config, out, resume=True, log=progress)
     summary["seconds"] = round(time.monotonic() - started, 1)
+    summary["report"] = report(out, log=progress)["html"]
     return summary
 
 
@@ -136,4 +139,5 @@ def human_demo(r: dict[str, Any]) -> str:
         b = r["best"][0]
         lines.append(f"best design {b['key']}: error {b['error_mg']:.3f} mg after {b['budget']} episodes")
         lines.append(f"STL: {b['stl']}")
+    lines.append(f"report: {r['report']}")
     return "\n".join(lines)
