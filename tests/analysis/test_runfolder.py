@@ -19,6 +19,8 @@ def test_a_folder_that_is_not_a_run_is_refused_with_what_is_allowed(tmp_path):
         load_run(tmp_path / "nope")
     with pytest.raises(ValueError, match=r"is not a run folder \(it has no run.json\); give a folder made by"):
         load_run(tmp_path)
+    with pytest.raises(ValueError, match=r"^compare: '.*' is not a run folder"):
+        load_run(tmp_path, name="compare")
     (tmp_path / "run.json").write_text('{"job": "train"}')
     with pytest.raises(ValueError, match="job 'train' is not one of grid, search"):
         load_run(tmp_path)

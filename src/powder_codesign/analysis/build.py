@@ -38,7 +38,7 @@ def report(run_dir: str | Path, out: str | Path | None = None, compare: Sequence
     if animation_fidelity not in ("low", "high"):
         raise ValueError(f"animation_fidelity: {animation_fidelity!r} is not one of low, high")
     run = load_run(run_dir)
-    others = [load_run(c) for c in compare]
+    others = [load_run(c, name="compare") for c in compare]
     for other in others:
         if other.job != "search":
             raise ValueError(f"compare: {str(other.path)!r} is a {other.job} run; comparison runs must be search runs")

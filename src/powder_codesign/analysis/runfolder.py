@@ -124,14 +124,16 @@ def _read_json(path: Path) -> Any:
         raise ValueError(f"{path}: not readable as JSON ({exc})") from None
 
 
-def load_run(run_dir: str | Path) -> RunData:
-    """Read the run in *run_dir* (a grid or search run folder); nothing in it is changed."""
+def load_run(run_dir: str | Path, name: str = "run_dir") -> RunData:
+    """Read the run in *run_dir* (a grid or search run folder); nothing in it is changed.
+
+    :param name: what the folder is called in error messages."""
     path = Path(run_dir)
     if not path.is_dir():
-        raise ValueError(f"run_dir: {str(path)!r} is not a folder; give a run folder made by "
+        raise ValueError(f"{name}: {str(path)!r} is not a folder; give a run folder made by "
                          f"'powder-codesign grid' or 'powder-codesign search'")
     if not (path / RUN_FILE).exists():
-        raise ValueError(f"run_dir: {str(path)!r} is not a run folder (it has no {RUN_FILE}); give a folder made "
+        raise ValueError(f"{name}: {str(path)!r} is not a run folder (it has no {RUN_FILE}); give a folder made "
                          f"by 'powder-codesign grid' or 'powder-codesign search'")
     saved = _read_json(path / RUN_FILE)
     job = saved.get("job") if isinstance(saved, dict) else None
