@@ -20,7 +20,7 @@ GRID_DESIGNS = ("grid-d0.7-w0.7-manual", "grid-d1.5-w0.7-manual")
 
 @pytest.fixture(scope="session")
 def demo_run(tmp_path_factory) -> tuple[Path, dict]:
-    """The demo's similarity-BOHB search (``demo --search``) cut to 2 episodes, with the report it writes."""
+    """The demo's similarity-BOHB search (``powder-codesign demo``) cut to 2 episodes, with the report it writes."""
     out = tmp_path_factory.mktemp("demo") / "search"
     return out, search_demo(out, budget_episodes=2)
 

@@ -77,10 +77,22 @@ def test_help_explains_every_option():
         assert option in proc.stdout
 
 
-def test_demo_exports_both_designs_and_their_similarity(tmp_path):
-    proc = run("demo", "--out", str(tmp_path), "--json")
+def test_demo_designs_exports_both_designs_and_their_similarity(tmp_path):
+    proc = run("demo", "--designs", "--out", str(tmp_path), "--json")
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
     assert set(result["designs"]) == {"standard", "simbohb-b"}
     assert result["similarity"] == pytest.approx(0.75912, abs=1e-5)
     assert (tmp_path / "simbohb-b.stl").exists() and (tmp_path / "standard.png").exists()
+
+
+def test_demo_runs_the_search_and_prints_the_best_design_its_stl_and_report(tmp_path):
+    proc = run("demo", "--out", str(tmp_path), "--budget-episodes", "2", "--json")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["episodes_spent"] == 2 and result["similarity"] is True
+    best = result["best"][0]
+    trials = [json.loads(line) for line in (tmp_path / "search" / "trials.jsonl").read_text().splitlines()]
+    assert best["error_mg"] == min(t["score"] for t in trials if t["kind"] == "trial")
+    assert Path(best["stl"]).exists() and Path(result["report"]).exists()
+    assert "search" in proc.stderr  # progress goes to stderr

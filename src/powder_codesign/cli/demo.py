@@ -21,17 +21,21 @@ DEMO_DESIGNS = ("standard", "simbohb-b")
     show_default=True,
     help="Folder for the demo's files.",
 )
-@click.option("--search", "run_search", is_flag=True,
-              help="Run a short similarity-BOHB search on the demo preset instead (minutes; OUT/search).")
+@click.option("--designs", "designs_only", is_flag=True,
+              help="Only export and render the standard tool and design B (seconds) instead of the search.")
+@click.option("--budget-episodes", type=click.IntRange(min=1), default=None,
+              help="Total training episodes of the search (default: the demo preset's).")
 @JSON_OPTION
-def demo(out: Path, run_search: bool, as_json: bool) -> None:
-    """Export and render the standard tool and the paper's design B; print their figures.
+def demo(out: Path, designs_only: bool, budget_episodes: int | None, as_json: bool) -> None:
+    """The co-design job on its embedded defaults: a short similarity-BOHB search on the ``demo`` preset
+    (minutes) in OUT/search, resumed if it exists; prints the best design, its error, its STL and the
+    run's report.
 
-    With ``--search``: a short similarity-BOHB search; prints the best design, its error and its STL."""
-    if run_search:
+    With ``--designs``: export and render the standard tool and the paper's design B; print their figures."""
+    if not designs_only:
         from powder_codesign.cli.search import human_demo, search_demo
 
-        emit(search_demo(out / "search"), as_json, human_demo)
+        emit(search_demo(out / "search", budget_episodes), as_json, human_demo)
         return
     designs = {name: ToolDesign.preset(name) for name in DEMO_DESIGNS}
     exported = {name: export_design(d, out, name=name) for name, d in designs.items()}
