@@ -1,11 +1,15 @@
 """The objective of a trial: train n seeds of a design to a budget, evaluate, return the mean error.
 
+Planning (:meth:`Objective.plan`, which reads the registry) and running (:meth:`Objective.execute`, which
+does not) are separate, so that the run can happen in another process (:mod:`powder_codesign.search.trial`).
 Policies live in ``<run>/policies/<lineage>/<key>/seed-<n>`` (:class:`~powder_codesign.train.TrainingRun`).
 A promotion to a higher budget continues the design's lineage from its checkpoint, so a configuration
 promoted to b_max has trained b_max episodes per seed in all. With similarity (paper Algorithm 1, SPEC
 §5.3) a design with a donor — another design trained to exactly the same budget b with S ≥ σ — starts a
 new lineage from the donor's policy and trains only ⌈φ·b⌉ episodes. Policies exactly at a budget are kept
 as snapshots (``<run>/policies/snapshots/b<b>/``) so that donors stay at b after their own promotion.
+While a trial trains a lineage's folders of a design it holds ``<run>/locks/<lineage>/<key>.lock``, so
+two processes never train the same checkpoint folder at once.
 """
 
 from __future__ import annotations
@@ -16,8 +20,9 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,6 +32,7 @@ from powder_codesign.search.config import SearchConfig
 from powder_codesign.search.registry import Registry, TrialRecord
 from powder_codesign.train import TrainingRun, evaluate
 from powder_codesign.train import checkpoint as ckpt
+from powder_codesign.utils.lock import exclusive
 
 Log = Callable[[str], None]
 
@@ -52,6 +58,29 @@ class Plan:
     @property
     def episodes_per_seed(self) -> int:
         return self.target - self.start
+
+    def describe(self) -> str:
+        if self.donor is not None:
+            return f"warm start from {self.donor.key} (S = {self.donor_similarity:.3f})"
+        return f"episodes {self.start} → {self.target}"
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What running a trial gave: scores (``ok``), or why it crashed (``crashed``)."""
+
+    status: str
+    scores: dict[str, list[float]] = field(default_factory=dict)
+    per_material: dict[str, dict[str, float]] = field(default_factory=dict)
+    snapshot: str | None = None
+    seconds: float = 0.0
+    error: str | None = None
+    detail: str | None = None
+
+    @classmethod
+    def crashed(cls, error: str, detail: str | None = None, seconds: float = 0.0) -> Outcome:
+        """A crash; *error* is one line, *detail* (a traceback) what the log shows."""
+        return cls("crashed", error=error, detail=detail, seconds=seconds)
 
 
 class Objective:
@@ -127,32 +156,49 @@ class Objective:
         if record is not None:
             return record
         plan = self.plan(design, budget)
-        started = time.monotonic()
-        how = (f"warm start from {plan.donor.key} (S = {plan.donor_similarity:.3f})" if plan.donor
-               else f"episodes {plan.start} → {plan.target}")
-        self.log(f"[{self.kind} {self.registry.next_index()}] {design.key} budget {budget}: {how}, "
-                 f"seeds {list(self.seeds)}")
-        try:
-            runs = [self._train(design, seed, i, plan) for i, seed in enumerate(self.seeds)]
-            scores, per_material = self._evaluate(design, runs)
-            score: float | None = float(np.mean(scores[self.fidelities[0]]))
-            status = "ok"
-            snapshot = self._snapshot(design, budget, plan)
-        except Exception:  # a crashed trial is recorded (SMAC gets CRASHED) and the search goes on
-            self.log(f"[{self.kind}] {design.key} budget {budget} crashed:\n{traceback.format_exc()}")
-            scores, per_material, score, status, snapshot = {}, {}, None, "crashed", None
-        record = TrialRecord(
-            index=self.registry.next_index(), kind=self.kind, key=design.key, design=design.to_dict(),
-            budget=budget, seeds=list(self.seeds), episodes=[plan.episodes_per_seed] * len(self.seeds),
-            total_episodes=[plan.target] * len(self.seeds), lineage=plan.lineage if status == "ok" else None,
-            snapshot=snapshot, score=score, warm_start=plan.donor.key if plan.donor else None,
-            warm_similarity=plan.donor_similarity, scores=scores, per_material=per_material, status=status,
-            seconds=round(time.monotonic() - started, 3), smac_budget=smac_budget)
-        self.registry.append(record)
-        if score is not None:
-            self.log(f"[{self.kind} {record.index}] {design.key} budget {budget}: error {score:.3f} mg "
-                     f"({record.episodes_spent} episodes, {record.seconds:.1f} s)")
+        label = f"{self.kind} {self.registry.next_index()}"
+        self.log(f"[{label}] {design.key} budget {budget}: {plan.describe()}, seeds {list(self.seeds)}")
+        outcome = self.execute(design, budget, plan)
+        record = self.registry.append(self.make_record(design, budget, plan, outcome, self.registry.next_index(),
+                                                       smac_budget=smac_budget))
+        self.report(label, record, outcome)
         return record
+
+    def execute(self, design: ToolDesign, budget: int, plan: Plan) -> Outcome:
+        """Train the seeds as *plan* says, evaluate, keep the snapshot; an exception gives a crashed outcome.
+
+        Reads nothing from the registry, so any process that sees the run folder can run it."""
+        started = time.monotonic()
+        try:
+            with exclusive(self.run_dir / "locks" / plan.lineage / f"{design.key}.lock"):
+                runs = [self._train(design, seed, i, plan) for i, seed in enumerate(self.seeds)]
+                scores, per_material = self._evaluate(design, runs)
+                snapshot = self._snapshot(design, budget, plan)
+        except Exception as exc:  # a crashed trial is recorded (SMAC gets CRASHED) and the search goes on
+            return Outcome.crashed(f"{type(exc).__name__}: {exc}".splitlines()[0], traceback.format_exc(),
+                                   round(time.monotonic() - started, 3))
+        return Outcome("ok", scores, per_material, snapshot, round(time.monotonic() - started, 3))
+
+    def make_record(self, design: ToolDesign, budget: int, plan: Plan, outcome: Outcome, index: int,
+                    **extra: Any) -> TrialRecord:
+        """The registry record of a trial that ran *plan* with *outcome* (``extra``: more record fields)."""
+        ok = outcome.status == "ok"
+        score = float(np.mean(outcome.scores[self.fidelities[0]])) if ok else None
+        return TrialRecord(
+            index=index, kind=self.kind, key=design.key, design=design.to_dict(), budget=budget,
+            seeds=list(self.seeds), episodes=[plan.episodes_per_seed] * len(self.seeds),
+            total_episodes=[plan.target] * len(self.seeds), lineage=plan.lineage if ok else None,
+            snapshot=outcome.snapshot, score=score, warm_start=plan.donor.key if plan.donor else None,
+            warm_similarity=plan.donor_similarity, scores=outcome.scores, per_material=outcome.per_material,
+            status=outcome.status, seconds=outcome.seconds, error=outcome.error, **extra)
+
+    def report(self, label: str, record: TrialRecord, outcome: Outcome) -> None:
+        """Log a finished trial: its error, or why it crashed."""
+        if record.score is not None:
+            self.log(f"[{label}] {record.key} budget {record.budget}: error {record.score:.3f} mg "
+                     f"({record.episodes_spent} episodes, {record.seconds:.1f} s)")
+        else:
+            self.log(f"[{label}] {record.key} budget {record.budget} crashed: {outcome.detail or outcome.error}")
 
     def training_run(self, root: Path, design: ToolDesign, seed: int) -> TrainingRun:
         return TrainingRun(root, design, seed, fidelity=self.config.fidelity, env_kwargs=self.config.env_kwargs(),

@@ -3,13 +3,15 @@
 Each finished trial is one line of ``<run>/trials.jsonl``, written with a single ``write`` and ``fsync``;
 a line torn by a crash (the last one, without its newline) is ignored and cut off when the run resumes.
 A trial that was running when the process died has no line: it is retried, resuming its checkpoint.
+A record also says when its trial was asked and told (``ask``, ``told_after``): the order of events a
+resumed search replays (:mod:`powder_codesign.search.driver`).
 """
 
 from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +44,11 @@ class TrialRecord:
     :param status: ``ok`` or ``crashed``.
     :param seconds: wall time.
     :param smac_budget: the budget SMAC asked for (a float such as 333.33).
+    :param ask: the trial's number in the search's sequence of asks (1, 2, …); ``None`` in records written
+        before it was kept (a one-worker search, where the n-th record is the n-th ask).
+    :param told_after: how many asks the search had made when the result was told to SMAC (with several
+        workers, asks run ahead of the results).
+    :param error: why a crashed trial crashed (the exception's last line, or the lost worker).
     """
 
     index: int
@@ -62,6 +69,9 @@ class TrialRecord:
     status: str = "ok"
     seconds: float = 0.0
     smac_budget: float | None = None
+    ask: int | None = None
+    told_after: int | None = None
+    error: str | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -83,15 +93,22 @@ class TrialRecord:
 
 
 class Registry:
-    """The history ``H`` and policy registry ``P`` of one run folder."""
+    """The history ``H`` and policy registry ``P`` of one run folder.
+
+    :param run_dir: the run folder; its ``trials.jsonl`` is read.
+    :param records: instead, an in-memory view holding these records: nothing is read or written, records
+        join it with :meth:`add` (a search's planning sees only the results told so far).
+    """
 
     FILENAME = "trials.jsonl"
 
-    def __init__(self, run_dir: str | Path):
+    def __init__(self, run_dir: str | Path, records: Iterable[TrialRecord] | None = None):
         self.run_dir = Path(run_dir)
         self.path = self.run_dir / self.FILENAME
-        self.records: list[TrialRecord] = []
-        self._load()
+        self.persistent = records is None
+        self.records: list[TrialRecord] = [] if records is None else list(records)
+        if self.persistent:
+            self._load()
 
     def _load(self) -> None:
         if not self.path.exists():
@@ -116,6 +133,8 @@ class Registry:
 
     def append(self, record: TrialRecord) -> TrialRecord:
         """Persist *record* (one line, flushed and synced) and add it to the history."""
+        if not self.persistent:
+            raise ValueError(f"{self.path}: an in-memory view does not write records; use add()")
         if record.index != len(self.records):
             raise ValueError(f"index: {record.index} is not the next index {len(self.records)}")
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -126,6 +145,12 @@ class Registry:
             os.fsync(fh.fileno())
         self.records.append(record)
         return record
+
+    def add(self, record: TrialRecord) -> None:
+        """Add *record* to an in-memory view."""
+        if self.persistent:
+            raise ValueError(f"{self.path}: add() is for in-memory views; use append() to persist a record")
+        self.records.append(record)
 
     # ------------------------------------------------------------------------------ queries
     def __iter__(self) -> Iterator[TrialRecord]:
