@@ -81,3 +81,22 @@ def test_tiny_real_search_end_to_end(tmp_path, tiny):
     best = summary["best"][0]
     assert best["error_mg"] >= 0 and (tmp_path / "best").is_dir() and best["stl"].endswith(".stl")
     assert json.loads((tmp_path / "summary.json").read_text())["best"][0]["key"] == best["key"]
+
+
+def test_a_crashed_trial_is_recorded_and_the_search_goes_on(tmp_path, tiny, fake, monkeypatch):
+    original = Objective._evaluate
+    calls = {"n": 0}
+
+    def second_trial_fails(self, design, runs):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise RuntimeError("the simulator blew up")
+        return original(self, design, runs)
+
+    monkeypatch.setattr(Objective, "_evaluate", second_trial_fails)
+    summary = run_search(replace(tiny, total_episodes=24, use_similarity=False), tmp_path, log=lambda m: None)
+    crashed = [r for r in Registry(tmp_path) if r.status == "crashed"]
+    assert summary["crashed"] == 1 and crashed[0].error == "RuntimeError: the simulator blew up"
+    assert crashed[0].index == 1 and crashed[0].lineage is None and crashed[0].score is None
+    # the surrogate was trained after the crash (SMAC's log-scaled costs cannot take the crash's infinite cost)
+    assert summary["trials"] > 4 and "episode budget" in summary["stopped"]

@@ -36,9 +36,14 @@ def _dummy_target(config: Any, seed: int = 0, budget: float = 0.0) -> float:
 
 
 def make_smac(config: SearchConfig, out: Path, name: str):
-    """SMAC3's MultiFidelityFacade (random forest, EI, Hyperband) for *config* in ``out/smac/<name>``."""
+    """SMAC3's MultiFidelityFacade (random forest, EI, Hyperband) for *config* in ``out/smac/<name>``.
+
+    The surrogate learns from successful trials only: SMAC's log-scaled costs turn a crash's infinite cost
+    into NaN, which the random forest refuses (a crashed configuration is never promoted all the same)."""
     from smac import MultiFidelityFacade, Scenario
     from smac.main.config_selector import ConfigSelector
+    from smac.runhistory.encoder import RunHistoryLogScaledEncoder
+    from smac.runhistory.enumerations import StatusType
 
     scenario = Scenario(configuration_space(seed=config.seed), deterministic=True, n_trials=MAX_ASKS,
                         min_budget=config.b_min, max_budget=config.b_max, seed=config.seed,
@@ -49,6 +54,7 @@ def make_smac(config: SearchConfig, out: Path, name: str):
         scenario, _dummy_target, overwrite=False, logging_level=40,
         intensifier=MultiFidelityFacade.get_intensifier(scenario, eta=config.eta),
         initial_design=initial,
+        runhistory_encoder=RunHistoryLogScaledEncoder(scenario, considered_states=[StatusType.SUCCESS]),
         config_selector=ConfigSelector(scenario, retrain_after=config.retrain_after, min_trials=config.min_trials),
         acquisition_maximizer=MultiFidelityFacade.get_acquisition_maximizer(scenario, challengers=config.challengers),
     )
