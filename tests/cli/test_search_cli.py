@@ -13,14 +13,17 @@ def run(*args: str, env=None) -> subprocess.CompletedProcess:
                           text=True, timeout=600, env=env)
 
 
-def test_unimplemented_and_bad_options_fail_in_one_line(tmp_path):
-    for args, message in [(("search", "--workers", "2"), "--workers 2: parallel trials are not implemented"),
-                          (("search", "--scheduler", "tcp://x:8786"), "--scheduler: Dask"),
+def test_bad_options_fail_in_one_line(tmp_path):
+    out = str(tmp_path / "s")
+    for args, message in [(("search", "--workers", "0", "--out", out), "workers: 0 must be an integer ≥ 1"),
+                          (("search", "--scheduler", "tcp://127.0.0.1:9", "--out", out),
+                           "scheduler: 'tcp://127.0.0.1:9' is unreachable (Connection refused)"),
                           (("search", "--preset", "fast"), "'fast' is not one of"),
                           (("grid", "--designs", "nope", "--out", str(tmp_path / "g")), "preset: 'nope'")]:
         proc = run(*args)
         assert proc.returncode == 2, proc.stderr
         assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert not (tmp_path / "s").exists()  # nothing was started
 
 
 def test_grid_and_search_with_a_settings_file(tmp_path):

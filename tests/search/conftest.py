@@ -44,3 +44,18 @@ def fake(monkeypatch):
     monkeypatch.setattr(Objective, "_evaluate", _evaluate)
     monkeypatch.setattr(Objective, "_snapshot", lambda self, design, budget, plan: f"policies/{plan.lineage}")
     return trained
+
+
+def fail_at_call(monkeypatch, method: str, n: int, error: BaseException) -> None:
+    """Make ``Objective.<method>`` raise *error* at its *n*-th call (KeyboardInterrupt: a kill of the process;
+    another exception: a crash of that trial)."""
+    original = getattr(Objective, method)
+    calls = {"n": 0}
+
+    def failing(self, *args):
+        calls["n"] += 1
+        if calls["n"] == n:
+            raise error
+        return original(self, *args)
+
+    monkeypatch.setattr(Objective, method, failing)

@@ -9,8 +9,8 @@ from dataclasses import replace
 import pytest
 
 from powder_codesign.morphology.presets import grid_designs
-from powder_codesign.search import Objective, Registry, run_grid, run_search
-from tests.search.conftest import fake_score
+from powder_codesign.search import Registry, run_grid, run_search
+from tests.search.conftest import fail_at_call, fake_score
 
 
 def _trials(out):
@@ -28,16 +28,7 @@ def test_search_stops_at_the_episode_budget_and_resumes_after_a_kill(tmp_path, t
     for key in {k for k, _, _, _ in reference}:
         assert sum(e[0] for k, _, e, _ in reference if k == key) == max(b for k, b, _, _ in reference if k == key)
 
-    original = Objective._train
-    calls = {"n": 0}
-
-    def dies_at_the_sixth_trial(self, design, seed, i, plan):
-        calls["n"] += 1
-        if calls["n"] == 6:
-            raise KeyboardInterrupt
-        return original(self, design, seed, i, plan)
-
-    monkeypatch.setattr(Objective, "_train", dies_at_the_sixth_trial)
+    fail_at_call(monkeypatch, "_train", 6, KeyboardInterrupt())  # killed during the sixth trial
     out = tmp_path / "killed"
     with pytest.raises(KeyboardInterrupt):
         run_search(config, out, log=lambda m: None)
@@ -55,6 +46,19 @@ def test_search_stops_at_the_episode_budget_and_resumes_after_a_kill(tmp_path, t
     rows = list(csv.DictReader((out / "progress.csv").read_text().splitlines()))
     assert int(rows[-1]["episodes_spent"]) == resumed["episodes_spent"]
     assert int(rows[-1]["unique_configurations"]) == resumed["unique_configurations"]
+    one_worker = [(n, n) for n in range(1, 1 + len(reference))]  # each result told before the next ask
+    assert [(r.ask, r.told_after) for r in Registry(out)] == one_worker
+    # a run folder written before asks were recorded: its n-th record was the n-th ask
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "run.json").write_text((out / "run.json").read_text())
+    lines = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()[:5]]
+    stripped = [{k: v for k, v in line.items() if k not in ("ask", "told_after")} for line in lines]
+    (old / "trials.jsonl").write_text("".join(json.dumps(line) + "\n" for line in stripped))
+    fake.clear()
+    again = run_search(config, old, resume=True, log=lambda m: None)
+    assert _trials(old) == reference and again["replay"] == {"told": 5, "diverged": 0}
+    assert len(fake) == len(reference) - 5
     # a larger budget on resume continues the same search
     more = run_search(replace(config, total_episodes=40), out, resume=True, log=lambda m: None)
     assert _trials(out)[: len(reference)] == reference and more["episodes_spent"] > full["episodes_spent"]
@@ -84,19 +88,11 @@ def test_tiny_real_search_end_to_end(tmp_path, tiny):
 
 
 def test_a_crashed_trial_is_recorded_and_the_search_goes_on(tmp_path, tiny, fake, monkeypatch):
-    original = Objective._evaluate
-    calls = {"n": 0}
-
-    def second_trial_fails(self, design, runs):
-        calls["n"] += 1
-        if calls["n"] == 2:
-            raise RuntimeError("the simulator blew up")
-        return original(self, design, runs)
-
-    monkeypatch.setattr(Objective, "_evaluate", second_trial_fails)
+    fail_at_call(monkeypatch, "_evaluate", 2, RuntimeError("the simulator blew up"))
     summary = run_search(replace(tiny, total_episodes=24, use_similarity=False), tmp_path, log=lambda m: None)
     crashed = [r for r in Registry(tmp_path) if r.status == "crashed"]
     assert summary["crashed"] == 1 and crashed[0].error == "RuntimeError: the simulator blew up"
     assert crashed[0].index == 1 and crashed[0].lineage is None and crashed[0].score is None
     # the surrogate was trained after the crash (SMAC's log-scaled costs cannot take the crash's infinite cost)
     assert summary["trials"] > 4 and "episode budget" in summary["stopped"]
+

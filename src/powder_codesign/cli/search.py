@@ -20,13 +20,6 @@ def load_config(preset_name: str | None, config_file: Path | None) -> SearchConf
     return preset(preset_name or "paper")
 
 
-def _not_implemented(workers: int | None, scheduler: str | None) -> None:
-    if workers is not None and workers != 1:
-        raise click.UsageError(f"--workers {workers}: parallel trials are not implemented yet; only 1 runs")
-    if scheduler is not None:
-        raise click.UsageError("--scheduler: Dask distributed runs are not implemented yet")
-
-
 PRESET_OPTION = click.option("--preset", "preset_name", type=click.Choice(PRESET_NAMES), default=None,
                              help="Settings preset (default: paper).")
 CONFIG_OPTION = click.option("--config", "config_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
@@ -58,8 +51,12 @@ def _human_search(r: dict[str, Any]) -> str:
               help="A grid run whose results warm-start the search (default: run the grid in OUT/grid when the "
                    "settings ask for a grid warm start).")
 @click.option("--no-grid", is_flag=True, help="No grid warm start.")
-@click.option("--workers", type=int, default=None, help="Parallel trials (only 1 is implemented).")
-@click.option("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler (not implemented yet).")
+@click.option("--workers", type=int, default=None,
+              help="Trials in flight on this machine; N > 1 runs them on N Dask worker processes (default: the "
+                   "settings' workers, 1).")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Run the trials on the workers of this running Dask scheduler, e.g. tcp://host:8786 (they must "
+                   "see --out at the same path).")
 @RESUME_OPTION
 @_out_option("runs/search")
 @JSON_OPTION
@@ -68,13 +65,14 @@ def search_command(preset_name, config_file, similarity, budget_episodes, grid_d
     """BOHB co-design search (SMAC3, Hyperband η, n seeds per trial); progress on stderr."""
     from powder_codesign.search import run_search
 
-    _not_implemented(workers, scheduler)
     config = load_config(preset_name, config_file)
     changes: dict[str, Any] = {}
     if similarity is not None:
         changes["use_similarity"] = similarity
     if budget_episodes is not None:
         changes["total_episodes"] = budget_episodes
+    if workers is not None:
+        changes["workers"] = workers
     if no_grid:
         if grid_dir is not None:
             raise click.UsageError("--grid and --no-grid exclude each other")
@@ -82,7 +80,7 @@ def search_command(preset_name, config_file, similarity, budget_episodes, grid_d
     if grid_dir is not None:
         changes["grid_warm_start"] = True
     config = replace(config, **changes)
-    summary = run_search(config, out, resume=resume, grid_dir=grid_dir, log=progress)
+    summary = run_search(config, out, resume=resume, grid_dir=grid_dir, log=progress, scheduler=scheduler)
     emit(summary, as_json, _human_search)
 
 

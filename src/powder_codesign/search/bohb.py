@@ -4,12 +4,15 @@
 - SMAC's intensifier uses one seed; the n SAC seeds are trained inside the trial, the cost is their mean.
 - The grid's results are told to SMAC as warm-start points at their budget (no retraining), after the
   first ask, so that the intensifier does not queue them again at b_min.
-- The search ends when the next trial would exceed the total episode budget (every seed counted).
+- The search ends when the next trial would exceed the total episode budget (every seed counted, trials
+  in flight included).
+- Trials run in this process (one worker) or on Dask workers (:mod:`.parallel`); the ask/tell loop, the
+  episode budget and the replay are :mod:`.driver`'s.
 - Resume: the run's registry (``trials.jsonl``) is the truth, not SMAC's files. Each session opens a new
   SMAC output folder (``smac/session-<n>``, so SMAC never finds a changed scenario and never prompts) and
-  replays: SMAC is seeded, so it asks the same trials again given the same answers, and every trial
-  the registry holds is told from it without training. A trial that was running at the kill has no
-  record: it is asked again and resumes its training checkpoint.
+  replays: SMAC is seeded, so it asks the same trials again given the same answers told at the same
+  points, and every trial the registry holds is told from it without training. A trial that was running
+  at the kill has no record: it is asked again and resumes its training checkpoint.
 """
 
 from __future__ import annotations
@@ -20,15 +23,16 @@ import math
 from pathlib import Path
 from typing import Any
 
-from powder_codesign.morphology import ToolDesign, configuration_space
+from powder_codesign.morphology import configuration_space
 from powder_codesign.search.config import SearchConfig
+from powder_codesign.search.driver import MAX_ASKS, Driver
 from powder_codesign.search.grid import grid_records, run_grid
 from powder_codesign.search.objective import Log, Objective, stderr_log
+from powder_codesign.search.parallel import check_address
+from powder_codesign.search.pool import open_pool
 from powder_codesign.search.registry import Registry, TrialRecord
 from powder_codesign.search.run import prepare_run
 from powder_codesign.utils.io import atomic_write_json, atomic_write_text
-
-MAX_ASKS = 1_000_000  # a guard only: the episode budget ends the search
 
 
 def _dummy_target(config: Any, seed: int = 0, budget: float = 0.0) -> float:
@@ -97,57 +101,43 @@ def _warm_start_records(config: SearchConfig, out: Path, registry: Registry, gri
 
 
 def run_search(config: SearchConfig, out: str | Path, resume: bool = False, grid_dir: str | Path | None = None,
-               log: Log = stderr_log, best_stl: int = 3) -> dict[str, Any]:
+               log: Log = stderr_log, best_stl: int = 3, scheduler: str | None = None) -> dict[str, Any]:
     """BOHB (or similarity BOHB with ``config.use_similarity``) in run folder *out*; returns the summary.
 
     :param grid_dir: a grid run whose results warm-start the optimiser; without it, with
         ``config.grid_warm_start``, the grid runs first in ``<out>/grid`` (resumably).
     :param best_stl: how many of the best designs get an STL file in ``<out>/best``.
+    :param scheduler: address of a running Dask scheduler whose workers run the trials (then
+        ``config.workers`` must be 1: the cluster's worker threads set the trials in flight).
     """
-    from ConfigSpace import Configuration
-    from smac.runhistory.dataclasses import TrialInfo, TrialValue
-    from smac.runhistory.enumerations import StatusType
-
-    if config.workers != 1:
-        raise ValueError(f"workers: {config.workers} parallel trials are not implemented yet; allowed is 1")
+    if scheduler is not None:
+        if config.workers != 1:
+            raise ValueError(f"workers: {config.workers} with a scheduler; the cluster's worker threads set the "
+                             f"trials in flight, so give either workers > 1 (a local cluster) or a scheduler")
+        check_address(scheduler)
     out = Path(out)
     prepare_run(out, config, "search", resume, extra={"grid": None if grid_dir is None else str(grid_dir)})
     registry = Registry(out)
     warm = _warm_start_records(config, out, registry, None if grid_dir is None else Path(grid_dir), log)
-    objective = Objective(config, out, registry, kind="trial", log=log)
+    view = Registry(out, records=[r for r in registry if r.kind != "trial"])
+    objective = Objective(config, out, view, kind="trial", log=log)
     session = _new_session(out)
     smac = make_smac(config, out, session)
-    space = smac.scenario.configspace
     replayed = sum(1 for r in registry if r.kind == "trial")
-    log(f"search: {'similarity ' if config.use_similarity else ''}BOHB in {out} ({session}; "
-        f"{replayed} finished trials to replay; rungs {list(config.rungs)}; "
-        f"{config.total_episodes} episodes in all)")
-    stop = "ask limit"
-    info = smac.ask()
-    for w in warm:  # after the first ask: SMAC's surrogate sees them, its intensifier does not queue them
-        if w.score is not None:
-            smac.tell(TrialInfo(Configuration(space, values=w.tool.to_configuration_values()), budget=float(w.budget),
-                                seed=info.seed), TrialValue(cost=w.score))
-    for _ in range(MAX_ASKS):
-        design = ToolDesign.from_configuration(info.config)
-        budget = max(1, round(info.budget))
-        record = objective.cached(design, budget)
-        if record is None:
-            cost = objective.plan(design, budget).episodes_per_seed * len(objective.seeds)
-            spent = registry.episodes_spent()
-            if spent + cost > config.total_episodes:
-                stop = (f"episode budget: {spent} of {config.total_episodes} spent, the next trial needs {cost}")
-                break
-            record = objective(design, budget, smac_budget=float(info.budget))
-            write_progress(out, registry)
-        if record.status == "ok" and record.score is not None:
-            smac.tell(info, TrialValue(cost=record.score))
-        else:
-            smac.tell(info, TrialValue(cost=math.inf, status=StatusType.CRASHED))
-        info = smac.ask()
+    with open_pool(config.workers, scheduler, out, log) as pool:
+        log(f"search: {'similarity ' if config.use_similarity else ''}BOHB in {out} ({session}; "
+            f"{replayed} finished trials to replay; rungs {list(config.rungs)}; "
+            f"{config.total_episodes} episodes in all; {pool.description})")
+        driver = Driver(smac, objective, registry, pool, config, warm, log,
+                        on_record=lambda: write_progress(out, registry))
+        stop = driver.run()
+    if driver.diverged:
+        log(f"search: {driver.diverged} of {driver.replayed} recorded trials were not asked again where they had "
+            f"been; they were told to SMAC all the same")
     log(f"search: stopped ({stop})")
     write_progress(out, registry)
-    return summarise(out, registry, config, stop, best_stl)
+    return summarise(out, registry, config, stop, best_stl,
+                     extra={"replay": {"told": driver.replayed, "diverged": driver.diverged}})
 
 
 def write_progress(out: Path, registry: Registry) -> Path:
@@ -170,8 +160,9 @@ def write_progress(out: Path, registry: Registry) -> Path:
     return atomic_write_text(out / "progress.csv", text.getvalue())
 
 
-def summarise(out: Path, registry: Registry, config: SearchConfig, stop: str, best_stl: int) -> dict[str, Any]:
-    """Write ``summary.json`` and the best designs' STL files; return the summary."""
+def summarise(out: Path, registry: Registry, config: SearchConfig, stop: str, best_stl: int,
+              extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Write ``summary.json`` (with *extra* entries) and the best designs' STL files; return the summary."""
     best = registry.best(n=best_stl)
     files = []
     for rank, r in enumerate(best, 1):
@@ -186,6 +177,7 @@ def summarise(out: Path, registry: Registry, config: SearchConfig, stop: str, be
         "warm_starts": sum(1 for r in trials if r.warm_start), "episodes_spent": registry.episodes_spent(),
         "total_episodes": config.total_episodes, "unique_configurations": registry.unique_configurations(),
         "crashed": sum(1 for r in trials if r.status == "crashed"), "stopped": stop, "best": files,
+        **(extra or {}),
     }
     atomic_write_json(out / "summary.json", summary)
     return summary

@@ -48,7 +48,8 @@ class SearchConfig:
     :param materials: materials drawn per episode; ``None``: the four in-distribution ones.
     :param sac: SAC hyperparameters.
     :param seed: seed of the optimiser (SAC seeds are ``seed … seed + n_seeds − 1``, evaluations use it too).
-    :param workers: parallel trials (only 1 is implemented).
+    :param workers: trials in flight: 1 runs them one after another in this process, N > 1 on N local Dask
+        worker processes (one thread each); with a Dask scheduler it must stay 1.
     :param checkpoint_every: episodes between training checkpoints.
     :param min_trials: observations a budget needs before SMAC's surrogate is trained on it.
     :param retrain_after: configurations SMAC proposes before retraining the surrogate.
