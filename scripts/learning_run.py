@@ -41,7 +41,7 @@ def main() -> None:
     parser.add_argument("--episodes-per-material", type=int, default=10)
     parser.add_argument("--gradient-steps", type=int, default=1)
     parser.add_argument("--net", default="256,256", help="hidden layer widths")
-    parser.add_argument("--ent-coef", default="auto", help="a number (fixed α) or auto")
+    parser.add_argument("--ent-coef", default="0.01", help="a number (fixed α) or auto")
     parser.add_argument("--target-entropy", default="auto", help="a number or auto")
     parser.add_argument("--target-mg", type=float, default=15.0)
     parser.add_argument("--load-mg", default=None, help="LOW,HIGH load of the standard tool (default: the env's)")

@@ -31,7 +31,8 @@ STEPS_PER_EPISODE = 10
 
 @dataclass(frozen=True)
 class SACSettings:
-    """SAC hyperparameters (Stable-Baselines3 names; defaults are SB3's except where noted).
+    """SAC hyperparameters (Stable-Baselines3 names; defaults are SB3's except where noted: the entropy
+    coefficient and the random-action start).
 
     :param net_arch: hidden layers of actor and critics.
     :param learning_rate: Adam step size.
@@ -41,7 +42,10 @@ class SACSettings:
     :param gamma: discount.
     :param tau: target-network averaging.
     :param ent_coef: entropy coefficient α: a number (fixed) or ``"auto"`` (learnt; ``"auto_0.1"`` starts
-        it at 0.1), as in SB3.
+        it at 0.1), as in SB3. Default 0.01, not SB3's ``"auto"``: with a learnt α the returns (at most 1
+        per episode) are dwarfed by the entropy bonus, and the policy learns to stay level, where its
+        pitch actions are clipped and cost nothing, and dispense nothing (measured: Q ≈ 6.7 at the start
+        state after 100 episodes; with α = 0.01, Q ≈ 0.9 and the policy doses; scripts/learning_run.py).
     :param target_entropy: the entropy the learnt α aims at: ``"auto"`` (−2, SB3's −dim(A)) or a number.
     :param torch_threads: PyTorch CPU threads (1: reproducible and, at these sizes, fastest).
     """
@@ -53,7 +57,7 @@ class SACSettings:
     learning_starts_episodes: int = 10
     gamma: float = 0.99
     tau: float = 0.005
-    ent_coef: float | str = "auto"
+    ent_coef: float | str = 0.01
     target_entropy: float | str = "auto"
     torch_threads: int = 1
 
