@@ -17,12 +17,41 @@ import json
 import time
 from pathlib import Path
 
+from powder_codesign.analysis.curves import read_curve_csv
 from powder_codesign.train import SACSettings, ScriptedController, TrainingRun, evaluate
-from powder_codesign.utils.io import atomic_write_json
+from powder_codesign.utils.io import atomic_write_bytes, atomic_write_json
 
 
 def _summary(result, seconds: float) -> dict:
     return {"score_mg": result.score, "per_material": result.per_material, "seconds": round(seconds, 1)}
+
+
+def plot(record: dict, curve: Path, path: Path) -> Path:
+    """The training curve (each episode's final error and a 20-episode mean), the deterministic policy's
+    evaluated L at each stage and the scripted baseline's L."""
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from powder_codesign.analysis.figures import png
+
+    episodes, errors = read_curve_csv(curve)
+    fig = Figure(figsize=(6.4, 3.6), dpi=110, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    ax.plot(episodes, errors, ".", ms=2, alpha=0.3, color="C0", label="training episode (stochastic policy)")
+    if len(errors) >= 20:
+        ax.plot(episodes[19:], np.convolve(errors, np.ones(20) / 20, mode="valid"), color="C0", lw=1.5,
+                label="mean of 20 episodes")
+    stages = sorted(int(b) for b in record["stages"])
+    ax.plot(stages, [record["stages"][str(b)]["low"]["score_mg"] for b in stages], "o-", color="C3",
+            label="evaluated L (deterministic, low fidelity)")
+    ax.axhline(record["baseline"]["score_mg"], color="k", ls="--", lw=1, label="scripted baseline L")
+    ax.set_xlabel("training episodes")
+    ax.set_ylabel("final error (mg)")
+    ax.set_ylim(0, max(5.0, record["baseline"]["score_mg"] * 2))
+    ax.legend(fontsize=7, frameon=False)
+    return atomic_write_bytes(path, png(fig))
 
 
 def _number_or_text(value: str) -> float | str:
@@ -78,6 +107,7 @@ def main() -> None:
                                      time.monotonic() - start)
         record["stages"][str(budget)] = entry
         atomic_write_json(path, record)
+        plot(record, run.folder / "curve.csv", args.out / "learning.png")
         print(f"{budget} episodes: L = {entry['low']['score_mg']:.2f} mg (baseline "
               f"{record['baseline']['score_mg']:.2f} mg)", flush=True)
     if args.high and "baseline_high" not in record:
