@@ -93,23 +93,25 @@ def main() -> None:
                                       time.monotonic() - start)
         atomic_write_json(path, record)
     for budget in stages:
-        if str(budget) in record["stages"]:
-            continue
-        start = time.monotonic()
-        run.train(budget)
-        trained = time.monotonic() - start
-        start = time.monotonic()
-        entry = {"train_seconds": round(trained, 1),
-                 "low": _summary(evaluate(run.controller(), args.design, "low", **protocol), time.monotonic() - start)}
-        if args.high and budget == stages[-1]:
+        entry = record["stages"].get(str(budget))
+        if entry is None:
+            start = time.monotonic()
+            run.train(budget)
+            trained = time.monotonic() - start
+            start = time.monotonic()
+            entry = {"train_seconds": round(trained, 1), "low": _summary(
+                evaluate(run.controller(), args.design, "low", **protocol), time.monotonic() - start)}
+            print(f"{budget} episodes: L = {entry['low']['score_mg']:.2f} mg (baseline "
+                  f"{record['baseline']['score_mg']:.2f} mg)", flush=True)
+        if args.high and budget == stages[-1] and "high" not in entry:
+            if run.episodes != budget:
+                raise SystemExit(f"{run.folder} has {run.episodes} episodes, not {budget}: stage {budget} is gone")
             start = time.monotonic()
             entry["high"] = _summary(evaluate(run.controller(), args.design, "high", **protocol),
                                      time.monotonic() - start)
         record["stages"][str(budget)] = entry
         atomic_write_json(path, record)
         plot(record, run.folder / "curve.csv", args.out / "learning.png")
-        print(f"{budget} episodes: L = {entry['low']['score_mg']:.2f} mg (baseline "
-              f"{record['baseline']['score_mg']:.2f} mg)", flush=True)
     if args.high and "baseline_high" not in record:
         start = time.monotonic()
         record["baseline_high"] = _summary(evaluate(ScriptedController(), args.design, "high", **protocol),
