@@ -2,7 +2,7 @@
 the default load and at half and double the particle count, with 1 and 2 threads; and the overlap in
 the settled bed.
 
-    .venv/bin/python benchmarks/sim_speed.py [--repeats 3] [--design standard]
+    .venv/bin/python benchmarks/sim_speed.py [--repeats 3] [--design standard] [--material sand]
 
 Prints a Markdown table (medians over the repeats). The first run of each kernel compiles it (numba
 caches the result), so a warm-up episode runs before timing.
@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from powder_codesign import ToolDesign
-from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config
+from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config, load_library
 from powder_codesign.sim.loading import settled_bed
 
 # A mid-range powder, fixed here so that the benchmark does not move when the library is recalibrated.
@@ -36,10 +36,11 @@ def overlap(positions: np.ndarray, radius: float) -> tuple[float, float]:
     return float(ov.mean()), float(ov.max())
 
 
-def episode(design: ToolDesign, fidelity: str, bed: np.ndarray, threads: int) -> tuple[float, int, float]:
+def episode(design: ToolDesign, fidelity: str, bed: np.ndarray, threads: int,
+            powder: ParticleParams = POWDER) -> tuple[float, int, float]:
     """Wall time, particle-substeps and dispensed mass of one scripted episode."""
     sim = PowderSim(design, fidelity_config(fidelity), seed=0, threads=threads)
-    sim.load(bed, POWDER)
+    sim.load(bed, powder)
     work = 0
     start = time.perf_counter()
     for incline, shake in ACTIONS:
@@ -56,21 +57,24 @@ def main() -> None:
     parser.add_argument("--design", default="standard")
     parser.add_argument("--particles", type=int, action="append",
                         help="particle counts to run (repeatable; default: half, default and double load)")
+    parser.add_argument("--material", default=None,
+                        help="a library material (its parameter set 0) instead of the fixed mid-range powder")
     args = parser.parse_args()
     design = ToolDesign.preset(args.design)
+    powder = POWDER if args.material is None else load_library()[args.material].parameter_sets[0]
     low = fidelity_config("low")
-    print(f"design {design.key}, radius {low.radius_mm} mm, {low.particle_mass_mg} mg/particle, "
-          f"medians of {args.repeats}\n")
+    print(f"design {design.key}, powder {args.material or 'mid-range (mu 0.2)'}, radius {low.radius_mm} mm, "
+          f"{low.particle_mass_mg} mg/particle, medians of {args.repeats}\n")
     print("| particles | mass mg | fidelity | threads | episode s | M particle-substeps/s | dispensed mg |"
           " bed overlap mean / max |")
     print("|---|---|---|---|---|---|---|---|")
     for n in args.particles or (DEFAULT_PARTICLES // 2, DEFAULT_PARTICLES, DEFAULT_PARTICLES * 2):
-        bed = settled_bed(design, POWDER, n, low)
+        bed = settled_bed(design, powder, n, low)
         mean, worst = overlap(bed, low.radius_mm)
         for fidelity in ("low", "high"):
             for threads in (1, 2):
-                episode(design, fidelity, bed, threads)  # warm-up (compilation, caches)
-                runs = [episode(design, fidelity, bed, threads) for _ in range(args.repeats)]
+                episode(design, fidelity, bed, threads, powder)  # warm-up (compilation, caches)
+                runs = [episode(design, fidelity, bed, threads, powder) for _ in range(args.repeats)]
                 wall = statistics.median(r[0] for r in runs)
                 rate = statistics.median(r[1] / r[0] for r in runs) / 1e6
                 print(f"| {n} | {n * low.particle_mass_mg:.0f} | {fidelity} | {threads} | {wall:.2f} | "
