@@ -12,10 +12,9 @@ from matplotlib.figure import Figure
 from powder_codesign.analysis.curves import LearningCurve
 from powder_codesign.analysis.kpca import Embedding
 from powder_codesign.analysis.ranking import RankedDesign
-from powder_codesign.analysis.runfolder import ProgressPoint
 from powder_codesign.analysis.tables import FidelityGap, spike_string
 from powder_codesign.morphology.presets import GRID_SPIKES
-from powder_codesign.search.registry import TrialRecord
+from powder_codesign.search.registry import ProgressPoint, TrialRecord
 
 DPI = 110
 CMAP = "viridis_r"  # low error (good) bright

@@ -6,7 +6,6 @@ and :attr:`RunData.partial` lists why the picture is incomplete.
 
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,21 +13,11 @@ from typing import Any
 
 from powder_codesign.search.config import SearchConfig
 from powder_codesign.search.grid import grid_fidelities
-from powder_codesign.search.registry import Registry, TrialRecord
+from powder_codesign.search.registry import ProgressPoint, Registry, TrialRecord
 from powder_codesign.search.run import RUN_FILE
 
 JOBS = ("grid", "search")
 SUMMARY_FILES = {"search": "summary.json", "grid": "results.json"}
-
-
-@dataclass(frozen=True)
-class ProgressPoint:
-    """After one trial: episodes spent so far (every seed counted) and unique configurations explored."""
-
-    trial: int
-    episodes_spent: int
-    unique_configurations: int
-    best_error_mg: float | None
 
 
 @dataclass
@@ -92,29 +81,9 @@ class RunData:
         return self.registry.best(kinds=(self.own_kind,), n=n)
 
     def progress(self) -> list[ProgressPoint]:
-        """Unique configurations against episodes spent, from ``progress.csv``; from the records when that
-        file is missing or behind them (a run killed between a trial and its progress line)."""
-        trials = [r for r in self.records if r.kind == "trial"]
-        rows = _read_progress(self.path / "progress.csv")
-        if rows is not None and len(rows) >= len(trials):
-            return rows
-        points, spent, seen, best = [], 0, set(), None
-        for r in trials:
-            spent += r.episodes_spent
-            seen.add(r.key)
-            if r.score is not None:
-                best = r.score if best is None else min(best, r.score)
-            points.append(ProgressPoint(r.index, spent, len(seen), best))
-        return points
-
-
-def _read_progress(path: Path) -> list[ProgressPoint] | None:
-    if not path.exists():
-        return None
-    with open(path, newline="") as fh:
-        return [ProgressPoint(int(row["trial"]), int(row["episodes_spent"]), int(row["unique_configurations"]),
-                              float(row["best_error_mg"]) if row["best_error_mg"] else None)
-                for row in csv.DictReader(fh)]
+        """Unique configurations against episodes spent, derived from the records (``progress.csv`` is
+        written from them, and may be behind them in a run killed between a trial and its progress line)."""
+        return [point for _, point in self.registry.progress()]
 
 
 def _read_json(path: Path) -> Any:

@@ -242,7 +242,7 @@ def exploration(ctx: Context, others: list[RunData]) -> H.Section:
         return section
     data = figures.unique_configurations(curves)
     section.add(H.figure(data, "png", "unique configurations", "Unique configurations against episodes spent "
-                         "(from progress.csv, or the trial records where that file is behind)",
+                         "(from the trial records)",
                          w.figure("unique-configurations", data)))
     rows = tuple({"run": label, "trials": len(p), "episodes_spent": p[-1].episodes_spent,
                   "unique_configurations": p[-1].unique_configurations,

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from pathlib import Path
 from typing import Any
 
@@ -146,17 +145,10 @@ def write_progress(out: Path, registry: Registry) -> Path:
     writer = csv.writer(text)
     writer.writerow(["trial", "key", "budget", "episodes", "episodes_spent", "unique_configurations",
                      "error_mg", "best_error_mg", "warm_start"])
-    spent, seen, best = 0, set(), math.inf
-    for r in registry:
-        if r.kind != "trial":
-            continue
-        spent += r.episodes_spent
-        seen.add(r.key)
-        if r.score is not None:
-            best = min(best, r.score)
-        writer.writerow([r.index, r.key, r.budget, r.episodes_spent, spent, len(seen),
-                         "" if r.score is None else f"{r.score:.6g}", "" if math.isinf(best) else f"{best:.6g}",
-                         r.warm_start or ""])
+    for r, p in registry.progress():
+        writer.writerow([r.index, r.key, r.budget, r.episodes_spent, p.episodes_spent, p.unique_configurations,
+                         "" if r.score is None else f"{r.score:.6g}",
+                         "" if p.best_error_mg is None else f"{p.best_error_mg:.6g}", r.warm_start or ""])
     return atomic_write_text(out / "progress.csv", text.getvalue())
 
 

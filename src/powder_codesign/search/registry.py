@@ -92,6 +92,17 @@ class TrialRecord:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class ProgressPoint:
+    """After one trial: episodes spent so far (every seed counted), unique configurations explored and the
+    best error so far."""
+
+    trial: int
+    episodes_spent: int
+    unique_configurations: int
+    best_error_mg: float | None
+
+
 class Registry:
     """The history ``H`` and policy registry ``P`` of one run folder.
 
@@ -186,6 +197,19 @@ class Registry:
 
     def unique_configurations(self, kinds: tuple[str, ...] = ("trial",)) -> int:
         return len({r.key for r in self.records if r.kind in kinds})
+
+    def progress(self) -> list[tuple[TrialRecord, ProgressPoint]]:
+        """Each trial record in order, with the exploration so far (``progress.csv``, the report's curve)."""
+        points, spent, seen, best = [], 0, set(), None
+        for r in self.records:
+            if r.kind != "trial":
+                continue
+            spent += r.episodes_spent
+            seen.add(r.key)
+            if r.score is not None:
+                best = r.score if best is None else min(best, r.score)
+            points.append((r, ProgressPoint(r.index, spent, len(seen), best)))
+        return points
 
     def best(self, kinds: tuple[str, ...] = ("trial",), n: int = 1) -> list[TrialRecord]:
         """The *n* best designs at the highest budget any of them reached (one record per design)."""
