@@ -25,28 +25,35 @@ from powder_codesign.train import SACSettings, TrainingRun
 class StepTimer(gym.Wrapper):
     """Accumulates the wall time spent in the wrapped environment's ``reset`` and ``step``."""
 
-    seconds = 0.0
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self.seconds = 0.0
 
     def reset(self, **kwargs):
         start = time.perf_counter()
         try:
             return self.env.reset(**kwargs)
         finally:
-            StepTimer.seconds += time.perf_counter() - start
+            self.seconds += time.perf_counter() - start
 
     def step(self, action):
         start = time.perf_counter()
         try:
             return self.env.step(action)
         finally:
-            StepTimer.seconds += time.perf_counter() - start
+            self.seconds += time.perf_counter() - start
 
 
 class TimedRun(TrainingRun):
-    """A training run whose environment is timed."""
+    """A training run whose environments are timed."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.timers: list[StepTimer] = []
 
     def make_env(self) -> gym.Env:
-        return StepTimer(super().make_env())
+        self.timers.append(StepTimer(super().make_env()))
+        return self.timers[-1]
 
 
 def measure(threads: int, episodes: int, settings: SACSettings, seed: int) -> tuple[float, float]:
@@ -55,10 +62,9 @@ def measure(threads: int, episodes: int, settings: SACSettings, seed: int) -> tu
     with tempfile.TemporaryDirectory() as root:
         run = TimedRun(root, "standard", seed=seed, settings=settings, env_kwargs={"threads": threads},
                        checkpoint_every=10)
-        StepTimer.seconds = 0.0
         start = time.perf_counter()
         run.train(episodes, progress=False)
-        return time.perf_counter() - start, StepTimer.seconds
+        return time.perf_counter() - start, sum(t.seconds for t in run.timers)
 
 
 def main() -> None:
