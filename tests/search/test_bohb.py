@@ -96,3 +96,41 @@ def test_a_crashed_trial_is_recorded_and_the_search_goes_on(tmp_path, tiny, fake
     # the surrogate was trained after the crash (SMAC's log-scaled costs cannot take the crash's infinite cost)
     assert summary["trials"] > 4 and "episode budget" in summary["stopped"]
 
+
+
+ASK_SEQUENCE = """
+import sys
+from dataclasses import replace
+from pathlib import Path
+from smac.runhistory.dataclasses import TrialValue
+from powder_codesign.morphology import ToolDesign
+from powder_codesign.search import preset
+from powder_codesign.search.bohb import make_smac
+from tests.search.conftest import fake_score
+config = replace(preset("demo"), challengers=200, n_initial=4, min_trials=3, use_similarity=False)
+smac = make_smac(config, Path(sys.argv[1]), "session-1")
+for _ in range(int(sys.argv[2])):
+    info = smac.ask()
+    design = ToolDesign.from_configuration(info.config)
+    print(design.key, info.budget)
+    smac.tell(info, TrialValue(cost=fake_score(design)))
+"""
+
+
+def test_smac_asks_the_same_trials_in_every_process(tmp_path):
+    """A resume is a new process: with another string-hash salt SMAC must still propose the same trials."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    runs = []
+    for salt in ("1", "2"):
+        env = {**os.environ, "PYTHONHASHSEED": salt}
+        done = subprocess.run([sys.executable, "-c", ASK_SEQUENCE, str(tmp_path / salt), "16"], cwd=root, env=env,
+                              capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr[-2000:]
+        runs.append(done.stdout.splitlines())
+    assert len(runs[0]) == 16 and runs[0] == runs[1]
+

@@ -59,8 +59,31 @@ def make_smac(config: SearchConfig, out: Path, name: str):
         initial_design=initial,
         runhistory_encoder=RunHistoryLogScaledEncoder(scenario, considered_states=[StatusType.SUCCESS]),
         config_selector=ConfigSelector(scenario, retrain_after=config.retrain_after, min_trials=config.min_trials),
-        acquisition_maximizer=MultiFidelityFacade.get_acquisition_maximizer(scenario, challengers=config.challengers),
+        acquisition_maximizer=_in_stable_order(
+            MultiFidelityFacade.get_acquisition_maximizer(scenario, challengers=config.challengers)),
     )
+
+
+def _in_stable_order(maximizer: Any) -> Any:
+    """*maximizer* with a local search whose start points come in the same order in every process.
+
+    SMAC 2.4.1's ``LocalSearch`` removes duplicate start points through a ``set`` of configurations, which
+    hash as their ``repr`` string: the order, and with it which random draws each local search gets,
+    changed with Python's per-process string-hash salt. A resumed search then proposed other trials than
+    the interrupted one at the same point, so the replay left the recorded path."""
+    from smac.acquisition.maximizer.local_search import LocalSearch
+
+    class StableLocalSearch(LocalSearch):
+        def _get_init_points_from_previous_configs(self, previous_configs, n_points, additional_start_points):
+            points = super()._get_init_points_from_previous_configs(previous_configs, n_points,
+                                                                    additional_start_points)
+            first: dict[Any, int] = {}
+            for i, c in enumerate([*previous_configs, *(p[1] for p in additional_start_points or [])]):
+                first.setdefault(c, i)
+            return sorted(points, key=lambda c: first.get(c, len(first)))
+
+    maximizer._local_search.__class__ = StableLocalSearch
+    return maximizer
 
 
 def _mean(values: list[float] | None) -> float | None:
