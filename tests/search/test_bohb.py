@@ -134,3 +134,18 @@ def test_smac_asks_the_same_trials_in_every_process(tmp_path):
         runs.append(done.stdout.splitlines())
     assert len(runs[0]) == 16 and runs[0] == runs[1]
 
+
+def test_a_replay_that_leaves_the_recorded_path_stays_within_the_budget(tmp_path, tiny, fake):
+    config = replace(tiny, total_episodes=24, use_similarity=False)
+    run_search(config, tmp_path, log=lambda m: None)
+    # other results than SMAC was told: the resumed SMAC models them and proposes other trials
+    path = tmp_path / "trials.jsonl"
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    for line in lines:
+        line["score"] = 10.0 - line["score"]
+    path.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    fake.clear()
+    resumed = run_search(config, tmp_path, resume=True, log=lambda m: None)
+    assert resumed["replay"]["diverged"] > 0
+    assert resumed["episodes_spent"] <= 24  # the recorded trials' episodes are spent: none is spent twice
+    assert resumed["episodes_spent"] == sum(r.episodes_spent for r in Registry(tmp_path) if r.kind == "trial")

@@ -9,9 +9,9 @@ of a run's history when it resumes (SPEC §5.2, §5.4).
   back until no other trial of its design is in flight (no two processes train one checkpoint folder).
 - **Planning** happens in the main process when a trial is submitted: the promotion's lineage, and the
   similarity donors among the trials finished (told) by then; a design still in flight is no donor.
-- **Episode budget.** A trial is submitted only if the episodes of all trials submitted before it (finished,
-  crashed or in flight, every seed counted) plus its own stay within ``total_episodes``; the first that
-  does not fit stops the asking, the trials in flight finish, and the search ends.
+- **Episode budget.** A trial is submitted only if the episodes of all recorded trials (finished or
+  crashed) and of those in flight, every seed counted, plus its own stay within ``total_episodes``; the
+  first that does not fit stops the asking, the trials in flight finish, and the search ends.
 - **Records.** The main process is the only writer of the registry: one record per finished trial, with
   its ask number and how many asks had been made when it was told (``ask``, ``told_after``).
 - **Replay.** A resumed search asks a newly seeded SMAC again and tells every recorded trial at the point
@@ -77,7 +77,6 @@ class Driver:
         self.config, self.warm, self.log, self.on_record = config, warm, log, on_record
         self.view = objective.registry
         order = recorded_order(list(registry))
-        self.ask_of = {r.index: a for r, a, _ in order}
         self.pending = deque((r, told) for r, _, told in order)  # recorded, not told yet in this session
         self.recorded = {(r.key, r.budget) for r, _, _ in order}
         self.waiting: dict[tuple[str, int], _Asked] = {}  # recorded trials asked again, told at their place
@@ -156,7 +155,6 @@ class Driver:
         record = self.objective.make_record(a.design, a.budget, run.plan, outcome, self.registry.next_index(),
                                             smac_budget=float(a.info.budget), ask=a.number, told_after=self.asks)
         self.registry.append(record)
-        self.ask_of[record.index] = a.number
         self.view.add(record)
         self._tell(a.info, record)
         self.objective.report(f"trial {a.number}", record, outcome)
@@ -195,9 +193,13 @@ class Driver:
 
     # ------------------------------------------------------------------------------ SMAC and budget
     def _committed(self) -> int:
-        """Episodes of the trials submitted before the current ask: recorded ones and those in flight."""
-        recorded = sum(r.episodes_spent for r in self.registry
-                       if r.kind == "trial" and self.ask_of.get(r.index, 0) < self.asks)
+        """Episodes of every recorded trial and of those in flight.
+
+        A resumed run counts all its records, also those asked after the current ask: together with the
+        trials in flight at the kill they fitted the budget when the last of them was submitted, so a
+        replay that follows the recorded path is never refused a trial, and one that leaves it (SMAC asks
+        something new) cannot spend the budget twice."""
+        recorded = sum(r.episodes_spent for r in self.registry if r.kind == "trial")
         return recorded + sum(r.cost for r in self.running.values())
 
     def _tell(self, info: Any, record: TrialRecord) -> None:
