@@ -16,13 +16,19 @@ def run(*args: str, env=None) -> subprocess.CompletedProcess:
 def test_train_then_resume_then_evaluate(tmp_path):
     env = dict(os.environ, POWDER_CODESIGN_CACHE=str(tmp_path / "cache"))
     common = ["--materials", "salt", "--target-mg", "2", "--load-mg", "6,8"]
-    proc = run("train", "--preset", "standard", "--episodes", "2", "--out", str(tmp_path / "runs"), *common,
+    sac = ["--sac", "net_arch=16,16", "--sac", "batch_size=16", "--sac", "ent_coef=0.02"]
+    proc = run("train", "--preset", "standard", "--episodes", "2", "--out", str(tmp_path / "runs"), *common, *sac,
                "--json", env=env)
     assert proc.returncode == 0, proc.stderr
     state = json.loads(proc.stdout)
     assert state["episodes"] == 2 and state["transitions"] == 20
+    assert state["settings"]["net_arch"] == [16, 16] and state["settings"]["ent_coef"] == 0.02
     assert "episode 2/2" in proc.stderr
+    # a resume with other SAC settings is refused, naming them
     proc = run("train", "--preset", "standard", "--episodes", "3", "--out", str(tmp_path / "runs"), *common,
+               *sac[:4], "--json", env=env)
+    assert proc.returncode != 0 and "ent_coef 0.02 -> 0.01" in proc.stderr
+    proc = run("train", "--preset", "standard", "--episodes", "3", "--out", str(tmp_path / "runs"), *common, *sac,
                "--json", env=env)
     assert json.loads(proc.stdout)["episodes"] == 3
     out = tmp_path / "eval"
@@ -38,3 +44,12 @@ def test_evaluate_needs_exactly_one_controller():
     proc = run("evaluate")
     assert proc.returncode == 2 and "exactly one of --run" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_train_refuses_unknown_or_bad_sac_settings():
+    proc = run("train", "--sac", "alpha=0.1")
+    assert proc.returncode == 2 and "unknown field(s) ['alpha']" in proc.stderr and "ent_coef" in proc.stderr
+    proc = run("train", "--sac", "ent_coef=-1")
+    assert proc.returncode == 2 and "ent_coef: -1 must be a positive number" in proc.stderr
+    proc = run("train", "--sac", "net_arch=wide")
+    assert proc.returncode == 2 and "net_arch: 'wide' must be comma-separated" in proc.stderr

@@ -10,7 +10,8 @@ from typing import Any
 import click
 
 from powder_codesign.cli.common import JSON_OPTION, design_options, emit, progress, resolve_design
-from powder_codesign.train import ScriptedController, TrainingRun, evaluate
+from powder_codesign.train import SACSettings, ScriptedController, TrainingRun, evaluate
+from powder_codesign.utils.config import from_mapping
 from powder_codesign.utils.io import atomic_write_json, atomic_write_text
 
 FIDELITY = click.Choice(["low", "high"])
@@ -38,6 +39,33 @@ ENV_OPTIONS = [
 ]
 
 
+def _number(text: str) -> int | float | str:
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def sac_settings(pairs: tuple[str, ...]) -> SACSettings:
+    """SACSettings from ``NAME=VALUE`` pairs over the defaults (``net_arch=128,128``; numbers or ``auto``)."""
+    values: dict[str, Any] = {}
+    for pair in pairs:
+        name, sep, text = pair.partition("=")
+        if not sep or not name:
+            raise click.BadParameter(f"{pair!r} must be NAME=VALUE", param_hint="--sac")
+        try:
+            values[name] = (tuple(int(v) for v in text.split(",")) if name == "net_arch" else _number(text))
+        except ValueError:
+            raise click.BadParameter(f"net_arch: {text!r} must be comma-separated layer widths",
+                                     param_hint="--sac") from None
+    try:
+        return from_mapping(SACSettings, values, "sac")
+    except ValueError as error:
+        raise click.BadParameter(str(error), param_hint="--sac") from None
+
+
 def env_options(func):
     for option in reversed(ENV_OPTIONS):
         func = option(func)
@@ -56,14 +84,19 @@ def env_options(func):
               default=None, help="Folder of a trained run whose networks start this one.")
 @click.option("--checkpoint-every", type=click.IntRange(min=1), default=50, show_default=True,
               help="Episodes between checkpoints.")
+@click.option("--sac", "sac", multiple=True, metavar="NAME=VALUE",
+              help="A SAC setting (repeatable): net_arch, learning_rate, batch_size, gradient_steps, "
+                   "learning_starts_episodes, gamma, tau, ent_coef, target_entropy, torch_threads; e.g. "
+                   "--sac ent_coef=0.01 --sac net_arch=128,128. A resumed run must be given the same.")
 @env_options
 @JSON_OPTION
-def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, warm_start, checkpoint_every,
+def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, warm_start, checkpoint_every, sac,
                   materials, target_mg, load_mg, as_json) -> None:
     """Train (or resume) SAC for one design and seed; progress and error on stderr."""
     design = resolve_design(preset, depth, width, spikes)
     kwargs = _env_kwargs(materials, target_mg, load_mg)
-    run = TrainingRun(out, design, seed, fidelity=fidelity, env_kwargs=kwargs, checkpoint_every=checkpoint_every)
+    run = TrainingRun(out, design, seed, fidelity=fidelity, env_kwargs=kwargs, settings=sac_settings(sac),
+                      checkpoint_every=checkpoint_every)
     donor = None
     if warm_start is not None:
         donor = _run_from_folder(warm_start)

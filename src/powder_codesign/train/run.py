@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import sys
 import time
 from collections.abc import Callable
@@ -207,6 +208,18 @@ class TrainingRun:
         with open(path, newline="") as fh:
             return [(int(r["episode"]), r["material"], float(r["error_mg"])) for r in csv.DictReader(fh)]
 
+    def _check_settings(self, state: dict[str, Any]) -> None:
+        """A resumed run keeps its SAC settings (SB3 restores them from the checkpoint): others are an error."""
+        saved = state.get("settings")
+        if saved is None:  # a checkpoint from before settings were kept
+            return
+        wanted = json.loads(json.dumps(asdict(self.settings)))
+        changed = sorted(k for k in wanted if k in saved and saved[k] != wanted[k])
+        if changed:
+            raise ValueError(f"settings: {', '.join(f'{k} {saved.get(k)!r} -> {wanted[k]!r}' for k in changed)} "
+                             f"differ from those {self.folder} was trained with; resume with the same settings "
+                             f"or train into another folder")
+
     def train(self, budget_episodes: int, warm_start: TrainingRun | None = None, progress: bool = True
               ) -> dict[str, Any]:
         """Train until *budget_episodes* episodes in all, resuming from the checkpoint if there is one.
@@ -222,6 +235,7 @@ class TrainingRun:
         torch.set_num_threads(self.settings.torch_threads)
         state = self.state()
         if state is not None:
+            self._check_settings(state)
             if state["episodes"] > budget_episodes:
                 raise ValueError(f"budget_episodes: {budget_episodes} is below the {state['episodes']} episodes "
                                  f"this run already has ({self.folder})")
