@@ -28,9 +28,9 @@ def fake_score(design) -> float:
     return round(design.depth_scale * design.width_scale + sum(design.spikes) / 14, 6)
 
 
-@pytest.fixture
-def fake(monkeypatch):
-    """Instant trials: no training, a score that is a function of the design; records what was trained."""
+def install_fake(setattr=setattr) -> list[tuple[str, int, int]]:
+    """Make trials instant: no training, a score that is a function of the design. Returns the list of
+    what was trained, (key, start, target), filled as trials run. *setattr*: e.g. ``monkeypatch.setattr``."""
     trained: list[tuple[str, int, int]] = []
 
     def _train(self, design, seed, i, plan):
@@ -40,10 +40,16 @@ def fake(monkeypatch):
     def _evaluate(self, design, runs):
         return {f: [fake_score(design)] * len(runs) for f in self.fidelities}, {}
 
-    monkeypatch.setattr(Objective, "_train", _train)
-    monkeypatch.setattr(Objective, "_evaluate", _evaluate)
-    monkeypatch.setattr(Objective, "_snapshot", lambda self, design, budget, plan: f"policies/{plan.lineage}")
+    setattr(Objective, "_train", _train)
+    setattr(Objective, "_evaluate", _evaluate)
+    setattr(Objective, "_snapshot", lambda self, design, budget, plan: f"policies/{plan.lineage}")
     return trained
+
+
+@pytest.fixture
+def fake(monkeypatch):
+    """Instant trials (:func:`install_fake`) for this test; records what was trained."""
+    return install_fake(monkeypatch.setattr)
 
 
 def fail_at_call(monkeypatch, method: str, n: int, error: BaseException) -> None:

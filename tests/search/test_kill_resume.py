@@ -1,0 +1,80 @@
+"""A one-worker search killed with SIGKILL at random moments, each time resumed in a new process (another
+string-hash salt), ends with the trials, results and episodes of an uninterrupted run. Instant trials."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from powder_codesign.search import Registry
+
+ROOT = Path(__file__).resolve().parents[2]
+SEARCH = """
+import sys
+from dataclasses import replace
+from pathlib import Path
+from powder_codesign.search import preset, run_search
+from tests.search.conftest import install_fake
+install_fake()
+out = Path(sys.argv[1])
+config = replace(preset("demo"), materials=("salt",), eval_episodes=1, challengers=200, n_initial=4, min_trials=3,
+                 total_episodes=60, use_similarity=True)
+run_search(config, out, resume=(out / "run.json").exists(), log=lambda m: None)
+"""
+KILLS = 4
+
+
+def _search(out: Path, salt: str) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONHASHSEED": salt, "POWDER_CODESIGN_CACHE": str(out.parent / "cache")}
+    return subprocess.Popen([sys.executable, "-c", SEARCH, str(out)], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _records(out: Path) -> list[tuple]:
+    return [(r.key, r.budget, r.episodes, r.score, r.warm_start, r.ask, r.told_after)
+            for r in Registry(out, repair=False) if r.kind == "trial"]
+
+
+def _finish(proc: subprocess.Popen) -> None:
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err[-3000:]
+
+
+def test_sigkill_at_random_moments_then_resume_loses_and_repeats_nothing(tmp_path):
+    reference_dir = tmp_path / "reference"
+    _finish(_search(reference_dir, "1"))
+    reference = _records(reference_dir)
+    assert len(reference) > 12 and any(r[4] for r in reference)  # past the initial design, with warm starts
+
+    out = tmp_path / "killed"
+    rng = random.Random(0)
+    kills = 0
+    for attempt in range(3 * KILLS):
+        proc = _search(out, str(attempt + 2))
+        # a random moment once this session is under way: after a random number of new records, or of time
+        start = len(_records(out)) if (out / "trials.jsonl").exists() else 0
+        wanted, delay = start + rng.randint(1, 4), rng.uniform(0.0, 0.4)
+        deadline = time.monotonic() + 120
+        while proc.poll() is None and time.monotonic() < deadline:
+            if (out / "trials.jsonl").exists() and len(_records(out)) >= wanted:
+                time.sleep(delay)
+                break
+            time.sleep(0.02)
+        if proc.poll() is not None:  # the search finished before the moment came
+            _finish(proc)
+            break
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate()
+        kills += 1
+        if kills == KILLS:
+            _finish(_search(out, "99"))
+            break
+    assert kills >= 2
+    assert _records(out) == reference  # every trial once, the same results, asks and episodes
+    assert sum(r.episodes_spent for r in Registry(out) if r.kind == "trial") == \
+        sum(r.episodes_spent for r in Registry(reference_dir) if r.kind == "trial")
