@@ -58,5 +58,7 @@ def test_calibrate_merges_a_user_powder_into_a_library(capsys, tmp_path):
     _, materials = read_library(path)
     assert [m.name for m in materials] == ["mine", "other"]  # merged, not replaced
     assert materials[0].note.startswith("user powder")
+    # free-flowing powders (AoR ≤ 40°) are calibrated without cohesion
+    assert all(p.cohesion == 0.0 for m in materials for p in m.parameter_sets)
     code, _, err = run(capsys, "materials", "calibrate", "mine", "--path", str(path))
     assert code == 2 and "NAME=AOR" in err

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from powder_codesign.sim.aor import AorSetup, fit_heap_angle, measure_aor, pedestal_grid, plot_heap
-from powder_codesign.sim.calibrate import params_from_unit, select_sets
+from powder_codesign.sim.calibrate import _within_cohesion, max_cohesion, params_from_unit, select_sets
 from powder_codesign.sim.materials import ParticleParams
 
 SMALL = AorSetup(pedestal_radius=2.0, batch=40, max_particles=700)
@@ -93,3 +93,12 @@ def test_unit_cube_maps_onto_the_bounds_and_selection_is_distinct():
     history = [Evaluation(x, params_from_unit(np.array(x)), 0, a) for x, a in zip(u, [30.0, 30.1, 33.0, 45.0])]
     chosen = select_sets(history, 30.0, 3)
     assert [e.aor_deg for e in chosen] == [30.0, 33.0, 45.0]  # the near-duplicate is skipped
+
+
+def test_only_cohesive_powders_are_calibrated_with_cohesion():
+    assert max_cohesion(28.0) == max_cohesion(40.0) == 0.0  # Carr: "excellent" to "fair" flow without aid
+    assert max_cohesion(41.0) == max_cohesion(51.0) == 0.5
+    u = np.array([[0.3, 0.9, 0.6], [0.1, 0.0, 0.2]])
+    assert params_from_unit(_within_cohesion(u, 0.0)[0]).cohesion == 0.0
+    assert np.array_equal(_within_cohesion(u, 0.5), u)
+    assert _within_cohesion(u, 0.25)[0, 1] == 0.5 and _within_cohesion(u, 0.25)[0, 0] == 0.3

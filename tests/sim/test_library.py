@@ -1,5 +1,5 @@
-"""The shipped library reproduces its targets: one parameter set per material re-measured with a fresh
-seed lands within ±2° of the target AoR (the full check of all sets: ``python -m
+"""The shipped library reproduces its targets: one parameter set per material re-measured with fresh
+seeds (the mean of three AoR tests) lands within ±2° of the target AoR (the full check of all sets: ``python -m
 powder_codesign.sim.calibrate --check``)."""
 
 from __future__ import annotations

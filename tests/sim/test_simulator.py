@@ -25,9 +25,11 @@ def test_settled_bed_is_dense_without_deep_overlaps():
     assert bed[:, 2].max() < 0  # a 50 mg load lies below the rim of the standard bowl
 
 
-@pytest.mark.xfail(strict=True, reason="known (issue 3): the calibrated, cohesive sets settle at 2.2-2.9 % mean "
-                   "overlap (salt up to 26 % max) at 3 Jacobi iterations")
-@pytest.mark.parametrize("name", ["sand", "salt"])
+@pytest.mark.parametrize("name", [
+    pytest.param("sand", marks=pytest.mark.xfail(strict=True, reason="known (issue 3): at the friction that gives "
+                                                 "sand its 28° (μ ≈ 0.11) Jacobi wedges a few particles into "
+                                                 "deep overlaps (set 0: 2.0 % mean, 19 % max)")),
+    "salt", "sugar", "semolina"])
 def test_settled_beds_of_the_calibrated_powders_are_dense_without_deep_overlaps(name):
     config = fidelity_config("low")
     params = load_library()[name].parameter_sets[0]

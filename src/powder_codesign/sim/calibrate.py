@@ -10,7 +10,8 @@ K parameter sets are kept per material: distinct evaluated points ranked by the 
 single test scatters by 1–2° between seeds), each re-measured with a fresh seed and kept only if that
 re-measurement is within ±2° of the target; the re-measured AoR is what the library reports.
 
-Parameters searched (friction_dynamic and wall_friction_dynamic are tied to their static values):
+Parameters searched (friction_dynamic and wall_friction_dynamic are tied to their static values;
+cohesion only for cohesive powders, see :func:`max_cohesion`):
 
 =====================  ============  =====
 parameter              bounds        scale
@@ -61,6 +62,9 @@ SPACE: tuple[tuple[str, float, float, bool], ...] = (
     ("wall_friction_static", 0.1, 1.0, False),
 )
 
+COHESION_AXIS = 1  # index of cohesion in SPACE
+FREE_FLOWING_MAX_DEG = 40.0  # Carr's flowability classes up to "fair" (AoR ≤ 40°) flow without aid
+
 IN_DISTRIBUTION = (28.0, 41.0)
 AOR_NOTE = ("assumed: the paper names sand, salt, sugar and semolina for its flowability points 28°, 32°, 36°, "
             "41° without assigning them; they are assigned in that order (SPEC §2.1)")
@@ -89,6 +93,22 @@ def params_from_unit(u: np.ndarray) -> ParticleParams:
                           friction_dynamic=DYNAMIC_RATIO * values["friction_static"], cohesion=values["cohesion"],
                           wall_friction_static=values["wall_friction_static"],
                           wall_friction_dynamic=DYNAMIC_RATIO * values["wall_friction_static"])
+
+
+def max_cohesion(aor_deg: float) -> float:
+    """The largest cohesion a powder of this AoR is calibrated with: none for a free-flowing powder (Carr's
+    classes "excellent" to "fair", AoR ≤ 40°, such as sand, salt and sugar), the whole range for a cohesive
+    one. Friction alone spans 26–65° in the AoR test, so without this rule the calibration, with three
+    parameters for one angle, gave free-flowing sand near-frictionless, sticky particles (μ 0.025, cohesion
+    0.18), whose beds the cohesion compresses (2.7 % mean overlap against 1.0 % without)."""
+    return 0.0 if aor_deg <= FREE_FLOWING_MAX_DEG else SPACE[COHESION_AXIS][2]
+
+
+def _within_cohesion(u: np.ndarray, limit: float) -> np.ndarray:
+    """Points *u* (rows in the unit cube) with the cohesion coordinate clipped to the unit value of *limit*."""
+    u = np.array(u, dtype=float)
+    u[..., COHESION_AXIS] = np.minimum(u[..., COHESION_AXIS], limit / SPACE[COHESION_AXIS][2])
+    return u
 
 
 @dataclass(frozen=True)
@@ -166,21 +186,26 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = 16, 
         raise ValueError(f"aor_deg: {aor_deg!r} for {name!r} is outside the supported 10–70°")
     config = config or fidelity_config("low")
     history = history if history is not None else []
+    limit = max_cohesion(aor_deg)
+
+    def eligible() -> list[Evaluation]:  # tests this powder may use (the history may hold stickier ones)
+        return [e for e in history if e.params.cohesion <= limit + 1e-12]
+
     rng = np.random.default_rng(seed)
     draws = rng.standard_normal(256)
     start = time.perf_counter()
     next_seed = 1000 * seed + len(history)
-    init = qmc.Sobol(len(SPACE), scramble=True, seed=seed).random(max(0, n_init - len(history)))
+    init = qmc.Sobol(len(SPACE), scramble=True, seed=seed).random(max(0, n_init - len(eligible())))
     for i in range(budget):
         if i < len(init):
-            u = init[i]
+            u = _within_cohesion(init[i], limit)
         else:
             gp = _fit_gp(history, seed)
-            best = min(abs(e.aor_deg - aor_deg) for e in history)
+            best = min(abs(e.aor_deg - aor_deg) for e in eligible())
             pool = qmc.Sobol(len(SPACE), scramble=True, seed=int(rng.integers(1 << 31))).random(1024)
-            near = [np.array(e.u) for e in sorted(history, key=lambda e: abs(e.aor_deg - aor_deg))[:5]]
+            near = [np.array(e.u) for e in sorted(eligible(), key=lambda e: abs(e.aor_deg - aor_deg))[:5]]
             local = np.concatenate([c + rng.normal(0.0, 0.06, size=(100, len(SPACE))) for c in near])
-            pool = np.clip(np.concatenate([pool, local]), 0.0, 1.0)
+            pool = _within_cohesion(np.clip(np.concatenate([pool, local]), 0.0, 1.0), limit)
             u = pool[int(np.argmax(_expected_improvement(gp, pool, aor_deg, best, draws)))]
         history.append(_evaluate(u, next_seed, config))
         next_seed += 1
@@ -189,7 +214,7 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = 16, 
              f"coh={e.params.cohesion:.3f} μw={e.params.wall_friction_static:.3f} "
              f"({time.perf_counter() - start:.0f} s)")
     # candidates in the GP's order; a set is kept only if a fresh-seed re-measurement lands within ±2°
-    candidates = select_sets(history, aor_deg, 3 * k, _fit_gp(history, seed))
+    candidates = select_sets(eligible(), aor_deg, 3 * k, _fit_gp(history, seed))
     chosen, remeasured, rejected, far = [], [], [], []
     for j, e in enumerate(candidates):
         if abs(e.aor_deg - aor_deg) > 2 * ACCEPT_DEG:
@@ -282,17 +307,24 @@ class CheckRow:
         return bool(self.angles_deg) and self.worst_error_deg <= ACCEPT_DEG
 
 
+CHECK_REPEATS = 3  # one AoR test scatters by 1.3–1.8° (sd) between seeds; a check averages three
+
+
 def check_library(path: str | Path | None = None, names: list[str] | None = None, seed: int = 20_000,
-                  sets: list[int] | None = None) -> list[CheckRow]:
+                  sets: list[int] | None = None, repeats: int = CHECK_REPEATS) -> list[CheckRow]:
     """Re-measure the parameter sets (*sets*: their indices, default all) of the materials *names* (default
-    all) in the library at *path* with fresh seeds, at the library's settings."""
+    all) in the library at *path* at the library's settings: each set's angle is the mean of *repeats* AoR
+    tests with fresh seeds."""
+    if not (isinstance(repeats, int) and repeats >= 1):
+        raise ValueError(f"repeats: {repeats!r} must be an integer ≥ 1")
     config, materials = read_library(Path(path) if path is not None else default_library_path())
     rows = []
     for m in materials:
         if names is not None and m.name not in names:
             continue
         chosen = range(len(m.parameter_sets)) if sets is None else [j for j in sets if j < len(m.parameter_sets)]
-        angles = tuple(round(_measure(m.parameter_sets[j], config, seed + j), 3) for j in chosen)
+        angles = tuple(round(float(np.mean([_measure(m.parameter_sets[j], config, seed + j + 100 * t)
+                                            for t in range(repeats)])), 3) for j in chosen)
         rows.append(CheckRow(m.name, m.aor_deg, angles))
         _log(f"[check {m.name}] " + " ".join(f"{a:.1f}" for a in angles))
     return rows
@@ -346,7 +378,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--k", type=int, default=7)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--replace", action="store_true", help="write only the named materials (no merge)")
-    parser.add_argument("--check", action="store_true", help="re-measure every set of the library; print a table")
+    parser.add_argument("--check", action="store_true",
+                        help=f"re-measure every set of the library (mean of {CHECK_REPEATS} seeds); print a table")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     if args.check:
