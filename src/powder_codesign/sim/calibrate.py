@@ -7,8 +7,8 @@ marginal (by quadrature over fixed normal draws). The GP models the AoR itself, 
 test ever run is useful for every target: `build_library` shares one history across materials.
 
 K parameter sets are kept per material: distinct evaluated points ranked by the GP's posterior mean (a
-single test scatters by 1–2° between seeds), each re-measured with a fresh seed and kept only if that
-re-measurement is within ±2° of the target; the re-measured AoR is what the library reports.
+single test scatters by 1–2° between seeds), each re-measured with fresh seeds (the mean of three tests)
+and kept only if that re-measurement is within ±2° of the target; it is what the library reports.
 
 Parameters searched (friction_dynamic and wall_friction_dynamic are tied to their static values;
 cohesion only for cohesive powders, see :func:`max_cohesion`):
@@ -54,6 +54,7 @@ TOLERANCE_DEG = 1.0
 ACCEPT_DEG = 2.0  # a kept set must re-measure within this of the target
 OVERFLOW_AOR = 70.0  # recorded for a powder so sticky that the heap overflows the neighbour lists
 DISTINCT = 0.02  # two points closer than this in the unit cube are the same point
+REPEATS = 3  # a re-measurement averages this many AoR tests (one scatters by 1.3–1.8° sd between seeds)
 
 # (name, low, high, log scale)
 SPACE: tuple[tuple[str, float, float, bool], ...] = (
@@ -130,6 +131,11 @@ def _measure(params: ParticleParams, config: SimConfig, seed: int) -> float:
         return measure_aor(params, config, seed=seed).angle_deg
     except RuntimeError:  # neighbour-list overflow: a heap compressed far too much (very sticky)
         return OVERFLOW_AOR
+
+
+def _measure_mean(params: ParticleParams, config: SimConfig, seed: int, repeats: int = REPEATS) -> float:
+    """The mean angle of *repeats* AoR tests with seeds seed, seed + 100, …: how a set is re-measured."""
+    return float(np.mean([_measure(params, config, seed + 100 * t) for t in range(repeats)]))
 
 
 def _evaluate(u: np.ndarray, seed: int, config: SimConfig) -> Evaluation:
@@ -213,14 +219,15 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = 16, 
         _log(f"[{name} {aor_deg:.0f}°] {i + 1}/{budget}: AoR {e.aor_deg:5.1f}° at μ={e.params.friction_static:.3f} "
              f"coh={e.params.cohesion:.3f} μw={e.params.wall_friction_static:.3f} "
              f"({time.perf_counter() - start:.0f} s)")
-    # candidates in the GP's order; a set is kept only if a fresh-seed re-measurement lands within ±2°
+    # candidates in the GP's order; a set is kept only if a fresh-seed re-measurement (mean of REPEATS
+    # tests) lands within ±2°
     candidates = select_sets(eligible(), aor_deg, 3 * k, _fit_gp(history, seed))
     chosen, remeasured, rejected, far = [], [], [], []
     for j, e in enumerate(candidates):
         if abs(e.aor_deg - aor_deg) > 2 * ACCEPT_DEG:
             far.append(e)
             continue
-        angle = _measure(e.params, config, 10_000 + 1000 * seed + j)
+        angle = _measure_mean(e.params, config, 10_000 + 1000 * seed + j)
         _log(f"[{name} {aor_deg:.0f}°] candidate {j + 1}: {e.aor_deg:.1f}° → re-measured {angle:.1f}°")
         if abs(angle - aor_deg) <= ACCEPT_DEG:
             chosen.append(e)
@@ -234,7 +241,7 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = 16, 
         remeasured.append(angle)
     for j, e in enumerate(far[: k - len(chosen)]):  # still too few (a tiny budget): unchecked far ones
         chosen.append(e)
-        remeasured.append(_measure(e.params, config, 20_000 + 1000 * seed + j))
+        remeasured.append(_measure_mean(e.params, config, 20_000 + 1000 * seed + j))
     within = sum(abs(a - aor_deg) <= ACCEPT_DEG for a in remeasured)
     _log(f"[{name} {aor_deg:.0f}°] done in {time.perf_counter() - start:.0f} s: {within}/{len(chosen)} within ±2°, "
          f"re-measured mean {np.mean(remeasured):.1f}°")
@@ -307,11 +314,8 @@ class CheckRow:
         return bool(self.angles_deg) and self.worst_error_deg <= ACCEPT_DEG
 
 
-CHECK_REPEATS = 3  # one AoR test scatters by 1.3–1.8° (sd) between seeds; a check averages three
-
-
 def check_library(path: str | Path | None = None, names: list[str] | None = None, seed: int = 20_000,
-                  sets: list[int] | None = None, repeats: int = CHECK_REPEATS) -> list[CheckRow]:
+                  sets: list[int] | None = None, repeats: int = REPEATS) -> list[CheckRow]:
     """Re-measure the parameter sets (*sets*: their indices, default all) of the materials *names* (default
     all) in the library at *path* at the library's settings: each set's angle is the mean of *repeats* AoR
     tests with fresh seeds."""
@@ -323,8 +327,7 @@ def check_library(path: str | Path | None = None, names: list[str] | None = None
         if names is not None and m.name not in names:
             continue
         chosen = range(len(m.parameter_sets)) if sets is None else [j for j in sets if j < len(m.parameter_sets)]
-        angles = tuple(round(float(np.mean([_measure(m.parameter_sets[j], config, seed + j + 100 * t)
-                                            for t in range(repeats)])), 3) for j in chosen)
+        angles = tuple(round(_measure_mean(m.parameter_sets[j], config, seed + j, repeats), 3) for j in chosen)
         rows.append(CheckRow(m.name, m.aor_deg, angles))
         _log(f"[check {m.name}] " + " ".join(f"{a:.1f}" for a in angles))
     return rows
@@ -379,7 +382,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--replace", action="store_true", help="write only the named materials (no merge)")
     parser.add_argument("--check", action="store_true",
-                        help=f"re-measure every set of the library (mean of {CHECK_REPEATS} seeds); print a table")
+                        help=f"re-measure every set of the library (mean of {REPEATS} seeds); print a table")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     if args.check:

@@ -18,9 +18,10 @@ class MotionConfig:
     :param retract_time: duration of the shake's retraction (s).
     :param return_time: duration of the shake's quick return (s): a tap, peak acceleration
         (A/2)(π/T)² ≈ 31 g at the full 3 mm. Measured with the calibrated library (50 mg, sets 0 and 3),
-        10 maximal steps (3°, 3 mm) dispense 30–34, 40–41, 26 and 18–20 mg of sand, salt, sugar and
-        semolina with 0.03/0.007 s, so every in-distribution powder can reach a 15 mg dose (SPEC §3);
-        with 0.03/0.01 s semolina reached only 9 mg, with 0.05/0.015 s only 2 mg.
+        10 maximal steps (3°, 3 mm) dispense 40–42, 31–32, 30–38 and 28–34 mg of sand, salt, sugar and
+        semolina with 0.03/0.007 s, so every in-distribution powder can reach a 15 mg dose (SPEC §3).
+        With the first, cohesive library: 30–34, 40–41, 26 and 18–20 mg, while 0.03/0.01 s gave semolina
+        only 9 mg and 0.05/0.015 s only 2 mg.
     :param settle_time: longest wait for the powder to come to rest after a step (s).
     """
 
