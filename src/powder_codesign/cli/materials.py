@@ -126,7 +126,8 @@ def aor(material: str | None, set_index: int, friction: float | None, cohesion: 
 
 @materials.command("calibrate")
 @click.argument("targets", nargs=-1, required=True, metavar="NAME=AOR...")
-@click.option("--budget", type=int, default=20, show_default=True, help="AoR tests of Bayesian optimisation each.")
+@click.option("--budget", type=click.IntRange(min=1), default=None,
+              help="AoR tests of Bayesian optimisation each (default: the shipped library's budget).")
 @click.option("--k", "k", type=int, default=7, show_default=True, help="Parameter sets kept per material.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @PATH_OPTION
@@ -134,9 +135,10 @@ def aor(material: str | None, set_index: int, friction: float | None, cohesion: 
 def calibrate(targets: tuple[str, ...], budget: int, k: int, seed: int, path: Path | None, as_json: bool) -> None:
     """Calibrate powders to their measured angle of repose (e.g. my_powder=38.5) and merge them into the
     library (other materials are kept; a name already there is replaced)."""
-    from powder_codesign.sim.calibrate import SHIPPED, build_library, parse_targets, read_library
+    from powder_codesign.sim.calibrate import BUDGET, SHIPPED, build_library, parse_targets, read_library
     from powder_codesign.sim.config import fidelity_config
 
+    budget = BUDGET if budget is None else budget
     chosen = parse_targets(list(targets))
     file = _library_file(path)
     config = read_library(file)[0] if file.exists() else fidelity_config("low")

@@ -54,6 +54,7 @@ TOLERANCE_DEG = 1.0
 ACCEPT_DEG = 2.0  # a kept set must re-measure within this of the target
 OVERFLOW_AOR = 70.0  # recorded for a powder so sticky that the heap overflows the neighbour lists
 DISTINCT = 0.02  # two points closer than this in the unit cube are the same point
+BUDGET = 36  # AoR tests of Bayesian optimisation per material (the shipped library's)
 REPEATS = 3  # a re-measurement averages this many AoR tests (one scatters by 1.3–1.8° sd between seeds)
 
 # (name, low, high, log scale)
@@ -178,7 +179,7 @@ def select_sets(history: list[Evaluation], target: float, k: int,
     return chosen
 
 
-def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = 16, seed: int = 0,
+def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDGET, seed: int = 0,
                        config: SimConfig | None = None, history: list[Evaluation] | None = None,
                        n_init: int = 8, note: str = "") -> Material:
     """Calibrate *k* parameter sets of the powder *name* to the target angle of repose *aor_deg* with
@@ -270,7 +271,7 @@ def _merged(old: list[Material], new: list[Material]) -> list[Material]:
 
 
 def build_library(materials: dict[str, float] | None = None, path: str | Path | None = None, k: int = 7,
-                  budget: int = 20, seed: int = 0, config: SimConfig | None = None,
+                  budget: int = BUDGET, seed: int = 0, config: SimConfig | None = None,
                   merge: bool = False, notes: dict[str, str] | None = None) -> dict[str, Any]:
     """Calibrate *materials* (name → target AoR; default the shipped seven) with one shared history and
     write the library to *path* (default the package's ``data/materials.json``) atomically, after each
@@ -344,7 +345,7 @@ def check_table(rows: list[CheckRow]) -> str:
     return "\n".join(lines)
 
 
-def add_material(name: str, aor_deg: float, path: str | Path | None = None, k: int = 7, budget: int = 24,
+def add_material(name: str, aor_deg: float, path: str | Path | None = None, k: int = 7, budget: int = BUDGET,
                  seed: int = 0) -> Material:
     """Calibrate a user's powder from its measured AoR and add it to the library at *path* (default the
     shipped one; a missing file is created), at the library's own solver settings. Replaces a material
@@ -377,7 +378,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("materials", nargs="*", help="name=aor_deg (default: the shipped seven)")
     parser.add_argument("--path", type=Path, default=None)
-    parser.add_argument("--budget", type=int, default=20)
+    parser.add_argument("--budget", type=int, default=BUDGET)
     parser.add_argument("--k", type=int, default=7)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--replace", action="store_true", help="write only the named materials (no merge)")
