@@ -97,11 +97,11 @@ def test_configuration_space_round_trip():
 
 def test_volume_and_capacity_formulas():
     std = ToolDesign()
-    assert std.volume() == pytest.approx(64 * 3.141592653589793)  # (2/3)·π·8·4·3
+    assert std.volume() == pytest.approx(2 / 3 * 3.141592653589793 * 5 * 2.5 * 1.9)  # (2/3)·π·a·b·c
     assert std.capacity() == pytest.approx(std.volume())
     full = ToolDesign(1.0, 1.0, (1,) * 14)
-    # cylinder π·a·b·H with H = 1.5 mm on top of the bowl, for both
-    assert full.volume() == pytest.approx(std.volume() + 3.141592653589793 * 32 * 1.5)
+    # cylinder π·a·b·H with H = H_max = 1.0 mm on top of the bowl, for both
+    assert full.volume() == pytest.approx(std.volume() + 3.141592653589793 * 5 * 2.5 * 1.0)
     assert full.capacity() == pytest.approx(full.volume())
     manual = ToolDesign(1.0, 1.0, MANUAL)
     assert manual.volume() == pytest.approx(std.volume())  # an absent spike opens the cylinder

@@ -40,11 +40,11 @@ def test_runs_merge_equal_neighbours_and_wrap_over_the_tip():
     design = ToolDesign(1.0, 1.0, (1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1 / 3, 1))
     runs = design.geometry.runs
     by_height = {round(r.height, 6): r for r in runs}
-    assert set(by_height) == {0.5, 1.5}
-    tall = by_height[1.5]
+    assert set(by_height) == {round(1 / 3, 6), 1.0}
+    tall = by_height[1.0]
     assert (tall.first, tall.last) == (13, 15)  # spikes 13, 0, 1 as one wall over the tip
     rects = design.geometry.collider_rects()
-    low = rects[np.isclose(rects[:, 2], 0.5)][0]
+    low = rects[np.isclose(rects[:, 2], 1 / 3)][0]
     # the low spike's collider rectangle reaches under its taller neighbours (no seam)
     assert low[1] - low[0] > tall.phi_hi - tall.phi_lo
 
@@ -82,17 +82,17 @@ def test_collider_values_at_known_points():
     std = ToolDesign()
     pts = np.array(
         [
-            [0, 0, -3.4],  # mid-wall under the centre: 0.4 inside
-            [0, 0, -2.9],  # in the cavity, 0.1 above the inner surface
-            [0, 0, -3.9],  # below the bowl, 0.1 from the outer surface
-            [0, 4.4, -0.1],  # in the wall just under the rim
-            [0, 4.4, 0.5],  # above the rim: no spikes on the standard tool
+            [0, 0, -2.3],  # mid-wall under the centre (c = 1.9, t = 0.8): 0.4 inside
+            [0, 0, -1.8],  # in the cavity, 0.1 above the inner surface
+            [0, 0, -2.8],  # below the bowl, 0.1 from the outer surface
+            [0, 2.9, -0.1],  # in the wall (b = 2.5) just under the rim
+            [0, 2.9, 0.5],  # above the rim: no spikes on the standard tool
         ]
     )
     assert np.allclose(std.sdf(pts), [-0.4, 0.1, 0.1, -0.1, 0.5], atol=1e-9)
     full = ToolDesign(1.0, 1.0, (1,) * 14)
-    assert full.sdf(np.array([[0, 4.4, 0.5]]))[0] == pytest.approx(-0.4)  # inside a spike wall
-    assert full.sdf(np.array([[0, 4.4, 1.6]]))[0] == pytest.approx(0.1)  # 0.1 above its top
+    assert full.sdf(np.array([[0, 2.9, 0.5]]))[0] == pytest.approx(-0.4)  # inside a spike wall
+    assert full.sdf(np.array([[0, 2.9, 1.1]]))[0] == pytest.approx(0.1)  # 0.1 above its top (H_max = 1)
 
 
 def test_collider_without_handle_ignores_the_handle():

@@ -48,9 +48,10 @@ def test_standard_against_design_b_by_hand():
 
 
 def test_standard_against_largest_full_spike_grid_design_by_hand():
-    # grid-d1.5-w1.5-full: a, b, c = 8, 6, 4.5; V = (2/3)π·216 + π·48·2.25 = 252π; R = 12/4.5 = 8/3
+    # standard: a, b, c = 5, 2.5, 1.9; V = (2/3)π·23.75 = 15.8333π; R = 5/1.9
+    # grid-d1.5-w1.5-full: a, b, c = 5, 3.75, 2.85; V = (2/3)π·53.4375 + π·18.75·1.5 = 63.75π; R = 7.5/2.85
     # identical spike differences (all zero) -> S_spikes = 1
-    expected = 0.5 * 64 / 252 + 0.3 * 1.0 + 0.2 * 1.0
+    expected = 0.5 * (2 / 3 * 23.75) / 63.75 + 0.3 * 1.0 + 0.2 * 1.0
     got = similarity(ToolDesign(), ToolDesign.preset("grid-d1.5-w1.5-full"))
     assert got == pytest.approx(expected, abs=1e-12)
 

@@ -144,7 +144,7 @@ class ToolDesign:
         return space.STANDARD_DEPTH * self.depth_scale
 
     def spike_heights(self) -> np.ndarray:
-        """Heights H_k = level_k × 1.5 mm × depth_scale, in mm (14 values)."""
+        """Heights H_k = level_k × H_max (1.0 mm) × depth_scale, in mm (14 values)."""
         return np.asarray(self.spikes) * space.SPIKE_MAX_HEIGHT * self.depth_scale
 
     @cached_property

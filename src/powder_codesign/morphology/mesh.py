@@ -33,9 +33,12 @@ def _rim_phis(geom: ToolGeometry, resolution: float) -> np.ndarray:
 
 def _meridian_thetas(geom: ToolGeometry, resolution: float) -> np.ndarray:
     """Polar angles from the bottom pole (0) to the rim (π/2), ≤ *resolution* mm apart along the
-    longest meridian."""
+    longest meridian of the outer wall (the inner one grown by the wall thickness, which stretches the
+    spacing by 1 + t·κ where the shallow bowl curves sharply near its rim)."""
     theta = np.linspace(0.0, math.pi / 2, 2001)
-    speed = np.hypot(max(geom.a, geom.b) * np.cos(theta), geom.c * np.sin(theta))
+    big = max(geom.a, geom.b)
+    inner_speed = np.hypot(big * np.cos(theta), geom.c * np.sin(theta))
+    speed = inner_speed * (1.0 + geom.t * big * geom.c / inner_speed**3)
     s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(theta))])
     n = max(8, math.ceil(s[-1] / resolution))
     return np.interp(np.linspace(0.0, s[-1], n + 1), s, theta)
