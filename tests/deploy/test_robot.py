@@ -19,7 +19,12 @@ from powder_codesign.deploy import (
     SimulatedRobot,
     SimulatedSartorius,
 )
+from powder_codesign.env.task import TaskConfig
+from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim import PowderSim, fidelity_config
+from powder_codesign.sim.loading import brim_full_particles
+from powder_codesign.sim.motion import MotionConfig
+from powder_codesign.sim.rollout import default_particles
 from tests.sim.conftest import FREE, loaded_sim
 
 pytestmark = pytest.mark.timeout(60)
@@ -78,8 +83,12 @@ class RecordingRobot(Robot):
 def test_default_limits_are_the_tasks() -> None:
     limits = RobotLimits()
     assert (limits.min_pitch_deg, limits.max_pitch_deg) == (0.0, 45.0)
-    assert limits.max_incline_deg == 3.0
-    assert (limits.min_shake_mm, limits.max_shake_mm) == (0.0, 3.0)
+    task = TaskConfig()  # the action scale
+    assert limits.max_incline_deg == task.max_incline_deg and limits.max_shake_mm == task.max_shake_mm
+    assert limits.min_shake_mm == 0.0 and limits.max_shake_mm == 3.0
+    # and the task's largest action is one the arm can execute
+    assert MotionConfig().max_incline_deg() >= limits.max_incline_deg
+    assert MotionConfig().max_shake_mm() >= limits.max_shake_mm
     assert limits.min_interval_s == 0.0 and limits.max_rate_hz == math.inf
     assert RobotLimits(min_interval_s=0.25).max_rate_hz == 4.0
 
@@ -141,10 +150,14 @@ def test_pitch_below_0_degrees_is_refused() -> None:
     assert robot.calls == []
 
 
-@pytest.mark.parametrize("delta", [3.5, -3.01, 10.0])
+LARGEST = RobotLimits().max_incline_deg
+
+
+@pytest.mark.parametrize("delta", [LARGEST + 0.5, -(LARGEST + 0.01), 10.0])
 def test_an_incline_step_larger_than_allowed_is_refused(delta: float) -> None:
     robot = RecordingRobot(pitch_deg=20.0)
-    with pytest.raises(RobotLimitError, match=rf"incline: a step of {delta:g}° is larger than allowed.*\[-3°, 3°\]"):
+    allowed = rf"\[-{LARGEST:g}°, {LARGEST:g}°\]"
+    with pytest.raises(RobotLimitError, match=rf"incline: a step of {delta:g}° is larger than allowed.*{allowed}"):
         robot.incline(delta)
     assert robot.calls == []
 
@@ -209,6 +222,33 @@ def test_close_and_context_manager() -> None:
 def test_limits_must_be_robot_limits() -> None:
     with pytest.raises(ValueError, match="limits: "):
         RecordingRobot({"max_incline_deg": 2})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="motion: "):
+        RecordingRobot(motion={"incline_time": 0.15})  # type: ignore[arg-type]
+
+
+def test_commands_beyond_the_arms_trajectory_limits_are_refused() -> None:
+    # SPEC §2.2: the robot executes each primitive as the simulator's trajectory, within the arm's limits
+    wide = RobotLimits(max_incline_deg=20.0, max_shake_mm=5.0)
+    robot = RecordingRobot(wide, pitch_deg=20.0)
+    assert robot.motion == MotionConfig()
+    largest_incline, largest_shake = robot.motion.max_incline_deg(), robot.motion.max_shake_mm()
+    assert largest_incline + 0.5 < wide.max_incline_deg and largest_shake + 0.5 < wide.max_shake_mm
+    beyond = (("incline", largest_incline + 0.5), ("incline", -(largest_incline + 0.5)), ("shake", largest_shake + 0.5))
+    for command, value in beyond:
+        with pytest.raises(RobotLimitError, match=rf"^{command}: .*exceeds the arm's limit") as caught:
+            getattr(robot, command)(value)
+        assert caught.value.value == value
+        assert caught.value.allowed == ((-largest_incline, largest_incline) if command == "incline"
+                                        else (0.0, largest_shake))
+    assert robot.calls == []
+    robot.incline(largest_incline)
+    robot.shake(largest_shake)
+    # a slower incline may turn further: the limit is the trajectory's, not a fixed angle
+    slower = MotionConfig(incline_time=2 * robot.motion.incline_time)
+    slow = RecordingRobot(wide, pitch_deg=20.0, motion=slower)
+    slow.incline(largest_incline + 0.5)
+    assert robot.calls == [("incline", largest_incline), ("shake", largest_shake)]
+    assert slow.calls == [("incline", largest_incline + 0.5)]
 
 
 # ---------------------------------------------------------------------------------------------- digital twin
@@ -231,7 +271,7 @@ def test_simulated_pitch_follows_the_commands(robot: SimulatedRobot) -> None:
     robot.incline(-3.0)
     assert robot.pitch_deg == pytest.approx(5.5)
     with pytest.raises(RobotLimitError, match="larger than allowed"):
-        robot.incline(4.0)
+        robot.incline(LARGEST + 1.0)
     robot.home()
     assert robot.pitch_deg == pytest.approx(0.0, abs=1e-9)
 
@@ -253,7 +293,9 @@ def test_inclining_dispenses_powder(robot: SimulatedRobot) -> None:
     while robot.dispensed_mg == 0.0 and robot.pitch_deg < 45.0 - 1e-6:
         robot.incline(3.0)
     assert robot.dispensed_mg > 0
-    assert robot.dispensed_mg + robot.in_tool_mg == pytest.approx(total) and robot.spilled_mg == 0.0
+    # what left the tool landed in the vial or missed it (counted in low fidelity too, SPEC §2.2)
+    assert robot.spilled_mg >= 0.0
+    assert robot.dispensed_mg + robot.spilled_mg + robot.in_tool_mg == pytest.approx(total)
 
 
 def test_shaking_dispenses_powder(robot: SimulatedRobot) -> None:
@@ -281,17 +323,38 @@ def test_incline_then_shake_is_the_environment_step_when_the_incline_does_not_se
 
 
 def test_from_design_builds_a_loaded_twin() -> None:
-    limits = RobotLimits(max_incline_deg=8.0)  # larger steps: fewer (slower) high-fidelity commands
+    limits = RobotLimits(max_incline_deg=8.0)  # the task allows 8° steps, but the arm cannot make one in 0.15 s
     twin = SimulatedRobot.from_design("standard", FREE, fidelity="high", n_particles=N, seed=0, limits=limits)
     assert twin.sim.config == fidelity_config("high") and twin.in_tool_mg == pytest.approx(N * 0.05)
-    for _ in range(3):
+    assert twin.motion is twin.sim.motion  # the twin and the simulator execute the same trajectories
+    with pytest.raises(RobotLimitError, match="angular acceleration"):
         twin.incline(8.0)
+    assert twin.pitch_deg == 0.0 and twin.time_s == 0.0  # refused before anything moved
+    for _ in range(8):  # to 24° in feasible steps
+        twin.incline(3.0)
         twin.shake(3.0)
     # high fidelity: what left the tool landed in the vial or was spilled, and the balance has settled
     assert twin.dispensed_mg > 0
     assert twin.dispensed_mg + twin.spilled_mg + twin.in_tool_mg == pytest.approx(N * 0.05)
     assert twin.last_result is not None
     assert twin.last_result.reading_mg == pytest.approx(twin.dispensed_mg, abs=0.3)
+
+
+def test_from_design_loads_the_tasks_middle_load_by_default() -> None:
+    twin = SimulatedRobot.from_design("standard", FREE)
+    expected = default_particles(ToolDesign(), fidelity_config("low"))
+    assert expected == round(0.9 * brim_full_particles(ToolDesign(), fidelity_config("low")))  # a 90 % fill
+    assert twin.sim.n_initial == expected and twin.in_tool_mg == pytest.approx(expected * 0.05)
+
+
+def test_home_stays_within_the_arms_limits_when_the_task_allows_larger_steps() -> None:
+    arm = MotionConfig().max_incline_deg()
+    twin = SimulatedRobot(loaded_sim(n=200), RobotLimits(max_incline_deg=min(45.0, 3 * arm)),
+                          settle_after_incline=False)
+    while twin.pitch_deg < 2.5 * arm:  # homing from here in steps of the task's limit is beyond the arm's
+        twin.incline(3.0)
+    twin.home()
+    assert twin.pitch_deg == pytest.approx(0.0, abs=1e-9)
 
 
 @pytest.mark.parametrize(

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from powder_codesign import ToolDesign
+from powder_codesign.env.task import TaskConfig
 from powder_codesign.sim import kernels as K
 from powder_codesign.sim import motion
 from powder_codesign.sim.balance import BalanceModel
@@ -29,6 +30,35 @@ def test_shake_retracts_then_returns_home():
     assert np.all(sched[:, K.THETA] == 0.2)
     # the return is quicker than the retraction: larger peak acceleration
     assert np.abs(sched[50:, K.SHIFT_A]).max() > 2 * np.abs(sched[:50, K.SHIFT_A]).max()
+
+
+def test_moves_are_cycloidal_with_finite_jerk_and_the_checked_peaks():
+    # SPEC §2.2: acceleration zero at both ends and continuous (a half-cosine's jumps there), and the
+    # schedule's peaks are the analytic ones the limits are checked against
+    config = motion.MotionConfig()
+    dt, duration, change = 5e-4, config.incline_time, np.radians(3.0)
+    sched = motion.incline(0.0, change, duration, dt)
+    alpha = sched[:, K.ALPHA]
+    speed, accel, jerk = motion.cycloid_peaks(change, duration)
+    # from rest (the first sample is one substep in) to rest: no jump in the acceleration at either end
+    assert abs(alpha[0]) <= jerk * dt * 1.001 and abs(alpha[-1]) < 1e-9 and sched[-1, K.OMEGA] == pytest.approx(0.0)
+    assert np.abs(sched[:, K.OMEGA]).max() == pytest.approx(speed, rel=1e-3)
+    assert np.abs(alpha).max() == pytest.approx(accel, rel=1e-3)
+    assert np.abs(np.diff(alpha) / dt).max() == pytest.approx(jerk, rel=0.01)
+    assert config.incline_peaks(3.0).angular_acceleration_rad_s2 == pytest.approx(accel)
+    # the defaults fit the task's largest action within a Franka Research 3's limits (SPEC §2.2, §3)
+    task = TaskConfig()
+    assert config.max_incline_deg() >= task.max_incline_deg and config.max_shake_mm() >= task.max_shake_mm
+    config.check_incline(task.max_incline_deg), config.check_shake(task.max_shake_mm)
+    with pytest.raises(motion.MotionLimitError, match="angular acceleration"):
+        config.check_incline(-(config.max_incline_deg() + 0.1))
+    with pytest.raises(motion.MotionLimitError, match=r"(jerk|acceleration) .* exceeds"):
+        config.check_shake(config.max_shake_mm() + 0.1)
+    # a slower move may be larger: the limit is the trajectory's (acceleration-bound: ∝ T²)
+    slow = motion.MotionConfig(incline_time=2 * config.incline_time)
+    assert slow.max_incline_deg() == pytest.approx(4 * config.max_incline_deg(), rel=0.01)
+    with pytest.raises(ValueError, match="incline_time"):
+        motion.MotionConfig(incline_time=0.0)
 
 
 def test_balance_settles_first_order_and_rounds_to_its_readability():

@@ -1,8 +1,10 @@
 """The robot interface: the task's two primitives (incline, shake) and the pitch, behind safety limits.
 
 ``Robot`` is both the interface the closed loop talks to and the base class of every implementation: its
-public commands check the limits (``RobotLimits``) and raise ``RobotLimitError`` before anything moves,
-then call the implementation's ``_incline``, ``_shake`` and ``_home``. A command is never clamped.
+public commands check the limits (``RobotLimits``, and the arm's speed, acceleration and jerk limits of
+the trajectory the command would execute, ``MotionConfig.limits``: the same object and the same
+trajectories as the simulator's) and raise ``RobotLimitError`` before anything moves, then call the
+implementation's ``_incline``, ``_shake`` and ``_home``. A command is never clamped.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from dataclasses import dataclass
 from types import TracebackType
 from typing import Any, TypeVar
 
+from powder_codesign.sim.motion import MotionConfig, MotionLimitError
 from powder_codesign.utils.config import from_mapping
 
 #: Slack (degrees or mm) for floating-point round-off when a command is compared with a limit.
@@ -38,14 +41,14 @@ def _number(field: str, value: Any, low: float, high: float, *, open_low: bool =
 @dataclass(frozen=True)
 class RobotLimits:
     """Safety limits of the tool's motion. The defaults are the task's (SPEC §3): pitch in [0°, 45°] (tip
-    down positive), at most 3° of incline per command (the action scale), shakes of 0–3 mm."""
+    down positive), at most 5° of incline per command (the action scale), shakes of 0–3 mm."""
 
     #: Lowest pitch (degrees) a command may reach.
     min_pitch_deg: float = 0.0
     #: Highest pitch (degrees) a command may reach.
     max_pitch_deg: float = 45.0
     #: Largest change of pitch (degrees, either sign) in one incline command.
-    max_incline_deg: float = 3.0
+    max_incline_deg: float = 5.0
     #: Shortest shake (mm).
     min_shake_mm: float = 0.0
     #: Longest shake (mm).
@@ -113,14 +116,19 @@ class Robot(ABC):
     manager that closes on exit.
 
     Implementations provide ``pitch_deg`` and ``_incline``, ``_shake``, ``_home`` (and ``_close`` if they
-    hold a connection); the public commands check the limits first, one command at a time. *clock* (seconds,
-    monotonic) measures the interval between commands.
+    hold a connection); the public commands check the limits first, one command at a time. *motion* is the
+    primitives' timing and the arm's limits (default: a Franka Research 3's): an implementation executes
+    each primitive as that trajectory. *clock* (seconds, monotonic) measures the interval between commands.
     """
 
-    def __init__(self, limits: RobotLimits | None = None, *, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(self, limits: RobotLimits | None = None, *, motion: MotionConfig | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         if limits is not None and not isinstance(limits, RobotLimits):
             raise ValueError(f"limits: {limits!r} must be a RobotLimits")
+        if motion is not None and not isinstance(motion, MotionConfig):
+            raise ValueError(f"motion: {motion!r} must be a MotionConfig")
         self.limits = limits or RobotLimits()
+        self.motion = motion or MotionConfig()
         self._clock = clock
         self._last_end: float | None = None
         self._closed = False
@@ -209,6 +217,7 @@ class Robot(ABC):
                 value=delta,
                 allowed=(lim.min_pitch_deg - pitch, lim.max_pitch_deg - pitch),
             )
+        self._check_trajectory("incline", delta, self.motion.check_incline, self.motion.max_incline_deg())
         return delta
 
     def check_shake(self, distance_mm: float) -> float:
@@ -230,7 +239,17 @@ class Robot(ABC):
                 value=distance,
                 allowed=allowed,
             )
+        self._check_trajectory("shake", distance, self.motion.check_shake, self.motion.max_shake_mm())
         return distance
+
+    @staticmethod
+    def _check_trajectory(command: str, value: float, check: Callable[[float], Any], largest: float) -> None:
+        """RobotLimitError if the primitive's trajectory for *value* exceeds the arm's limits."""
+        try:
+            check(value)
+        except MotionLimitError as error:
+            raise RobotLimitError(f"{command}: {error}", command=command, value=value,
+                                  allowed=(-largest if command == "incline" else 0.0, largest)) from None
 
     def _check_interval(self, command: str) -> None:
         interval = self.limits.min_interval_s

@@ -20,10 +20,8 @@ from powder_codesign.sim.config import fidelity_config
 from powder_codesign.sim.loading import settled_bed
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.motion import MotionConfig
+from powder_codesign.sim.rollout import default_particles
 from powder_codesign.sim.simulator import MAX_PITCH_DEG, PowderSim, StepResult
-
-#: Default load: 1000 particles of 0.05 mg, 50 mg (the middle of the task's 40–60 mg).
-DEFAULT_PARTICLES = 1000
 
 
 class SimulatedRobot(Robot):
@@ -41,9 +39,9 @@ class SimulatedRobot(Robot):
         settle_after_incline: bool = True,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        super().__init__(limits, clock=clock)
         if not isinstance(sim, PowderSim):
             raise ValueError(f"sim: {sim!r} must be a PowderSim")
+        super().__init__(limits, motion=sim.motion, clock=clock)
         if not hasattr(sim, "n_initial"):
             raise ValueError("sim: the PowderSim has no powder; call sim.load(positions, params) first")
         if self.limits.min_pitch_deg < 0 or self.limits.max_pitch_deg > MAX_PITCH_DEG:
@@ -71,7 +69,7 @@ class SimulatedRobot(Robot):
         params: ParticleParams | None = None,
         *,
         fidelity: str = "low",
-        n_particles: int = DEFAULT_PARTICLES,
+        n_particles: int | None = None,
         seed: int = 0,
         motion: MotionConfig | None = None,
         limits: RobotLimits | None = None,
@@ -79,13 +77,17 @@ class SimulatedRobot(Robot):
         clock: Callable[[], float] = time.monotonic,
     ) -> SimulatedRobot:
         """A twin holding *design* (a ToolDesign or preset name) loaded with *n_particles* of powder *params*,
-        settled in the level tool (the cached bed of the environment), in fidelity ``low`` or ``high``."""
+        settled in the level tool (the cached bed of the environment), in fidelity ``low`` or ``high``.
+        The default load is the task's middle one, 90 % of the tool's measured capacity."""
         if isinstance(design, str):
             design = ToolDesign.preset(design)
+        config = fidelity_config(fidelity)  # a bad fidelity is refused before a capacity is measured
+        if n_particles is None:
+            n_particles = default_particles(design, fidelity_config("low"))
         if isinstance(n_particles, bool) or not isinstance(n_particles, int) or n_particles < 1:
             raise ValueError(f"n_particles: {n_particles!r} must be an integer ≥ 1")
         params = params or ParticleParams()
-        sim = PowderSim(design, fidelity_config(fidelity), motion, seed=seed)
+        sim = PowderSim(design, config, motion, seed=seed)
         sim.load(settled_bed(design, params, n_particles, fidelity_config("low"), seed=seed), params)
         return cls(sim, limits, settle_after_incline=settle_after_incline, clock=clock)
 
@@ -97,12 +99,12 @@ class SimulatedRobot(Robot):
 
     @property
     def dispensed_mg(self) -> float:
-        """Powder dispensed after the last command (mg): in the vial (high fidelity) or out of the tool (low)."""
+        """Powder dispensed after the last command (mg): what landed in the vial (both fidelities)."""
         return self._snapshot[0]
 
     @property
     def spilled_mg(self) -> float:
-        """Powder that left the tool and missed the vial (mg; always 0 in low fidelity)."""
+        """Powder that left the tool and missed the vial (mg)."""
         return self._snapshot[1]
 
     @property
@@ -136,9 +138,11 @@ class SimulatedRobot(Robot):
         self._settled(0.0, distance_mm)
 
     def _home(self, pitch_deg: float) -> None:
-        """Back to *pitch_deg* in moves no larger than ``max_incline_deg``, then settle."""
+        """Back to *pitch_deg* in moves no larger than ``max_incline_deg`` and the arm's largest feasible incline,
+        then settle."""
         remaining = pitch_deg - self.pitch_deg
-        moves = math.ceil(abs(remaining) / self.limits.max_incline_deg - 1e-9)
+        largest = min(self.limits.max_incline_deg, self.motion.max_incline_deg())
+        moves = math.ceil(abs(remaining) / largest - 1e-9)
         for left in range(moves, 0, -1):
             self.sim.incline((pitch_deg - self.pitch_deg) / left)
         self._settled(0.0, 0.0)
@@ -153,6 +157,6 @@ class SimulatedRobot(Robot):
         sim = self.sim
         in_tool = int(np.sum(sim.in_scene))
         left = sim.n_initial - in_tool
-        dispensed = int(np.sum(sim.in_vial)) if sim.config.vial else left
+        dispensed = int(np.sum(sim.in_vial))
         m = sim.config.particle_mass_mg
         self._snapshot = (dispensed * m, (left - dispensed) * m, in_tool * m)  # one assignment: thread-safe

@@ -2,9 +2,10 @@
 
 from powder_codesign.sim.config import FIDELITIES, SimConfig, fidelity_config
 from powder_codesign.sim.materials import Material, ParticleParams, get_material, load_library
-from powder_codesign.sim.motion import MotionConfig
+from powder_codesign.sim.motion import MotionConfig, MotionLimitError, MotionLimits, MotionPeaks
 from powder_codesign.sim.particles import ParticleSystem
 from powder_codesign.sim.simulator import PowderSim, StepResult
 
-__all__ = ["FIDELITIES", "Material", "MotionConfig", "ParticleParams", "ParticleSystem", "PowderSim", "SimConfig",
-           "StepResult", "fidelity_config", "get_material", "load_library"]
+__all__ = ["FIDELITIES", "Material", "MotionConfig", "MotionLimitError", "MotionLimits", "MotionPeaks",
+           "ParticleParams", "ParticleSystem", "PowderSim", "SimConfig", "StepResult", "fidelity_config",
+           "get_material", "load_library"]
