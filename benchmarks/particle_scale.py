@@ -20,8 +20,8 @@ from powder_codesign.sim.materials import ParticleParams
 
 POWDER = ParticleParams(friction_static=0.2, friction_dynamic=0.16, wall_friction_static=0.2,
                         wall_friction_dynamic=0.16)
-ACTIONS = [(4.0, 2.0)] * 10
-LOAD_MG = 50.0
+ACTIONS = [(3.0, 3.0)] * 10  # ten maximal feasible steps
+LOAD_MG = 45.0  # about 80 % of the micro-spoon's capacity
 RADII = (0.18, 0.15, 0.13)
 BASE_RADIUS, BASE_MASS = 0.18, 0.05
 

@@ -1,6 +1,6 @@
 """Simulator speed: wall time per 10-step episode in both fidelities, particle-substeps per second, at
-the default load and at half and double the particle count, with 1 and 2 threads; and the overlap in
-the settled bed.
+the default load (90 % of the tool's measured capacity) and at half of it, with 1 and 2 threads; and the
+overlap in the settled bed. (Twice the default load does not fit in the micro-spoon.)
 
     .venv/bin/python benchmarks/sim_speed.py [--repeats 3] [--design standard] [--material sand]
 
@@ -19,12 +19,12 @@ import numpy as np
 from powder_codesign import ToolDesign
 from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config, load_library
 from powder_codesign.sim.loading import settled_bed
+from powder_codesign.sim.rollout import DEFAULT_ACTIONS, default_particles
 
 # A mid-range powder, fixed here so that the benchmark does not move when the library is recalibrated.
 POWDER = ParticleParams(friction_static=0.2, friction_dynamic=0.16, wall_friction_static=0.2,
                         wall_friction_dynamic=0.16)
-ACTIONS = [(4.0, 2.0)] * 10  # incline 4°, shake 2 mm, ten times
-DEFAULT_PARTICLES = 1000  # 50 mg at 0.05 mg per particle, the middle of the 40–60 mg load
+ACTIONS = DEFAULT_ACTIONS  # ten maximal feasible steps: incline 3°, shake 3 mm
 
 
 def overlap(positions: np.ndarray, radius: float) -> tuple[float, float]:
@@ -56,7 +56,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--design", default="standard")
     parser.add_argument("--particles", type=int, action="append",
-                        help="particle counts to run (repeatable; default: half, default and double load)")
+                        help="particle counts to run (repeatable; default: half and the default load)")
     parser.add_argument("--material", default=None,
                         help="a library material (its parameter set 0) instead of the fixed mid-range powder")
     args = parser.parse_args()
@@ -68,7 +68,8 @@ def main() -> None:
     print("| particles | mass mg | fidelity | threads | episode s | M particle-substeps/s | dispensed mg |"
           " bed overlap mean / max |")
     print("|---|---|---|---|---|---|---|---|")
-    for n in args.particles or (DEFAULT_PARTICLES // 2, DEFAULT_PARTICLES, DEFAULT_PARTICLES * 2):
+    default = default_particles(design, low)
+    for n in args.particles or (default // 2, default):
         bed = settled_bed(design, powder, n, low)
         mean, worst = overlap(bed, low.radius_mm)
         for fidelity in ("low", "high"):

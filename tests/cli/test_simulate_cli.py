@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-SMALL = ["--friction", "0.1", "--particles", "250", "--actions", "10,3;10,3", "--frames-per-step", "2"]
+# two maximal feasible steps (3°, 3 mm: a larger incline is beyond the arm's limits, SPEC §2.2)
+SMALL = ["--friction", "0.1", "--particles", "250", "--actions", "3,3;3,3", "--frames-per-step", "2"]
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +56,7 @@ def test_no_gif_skips_the_animation(env, tmp_path):
     ("args", "fragment"),
     [
         (["--actions", "3,x"], "actions[0]"),
-        (["--actions", "3,9"], "shake 9.0 is outside [0, 3] mm"),
+        (["--actions", "3,9"], "shake 9 mm is outside [0, 3] mm"),
         (["--fidelity", "mid"], "'mid'"),
         (["--cohesion", "2"], "cohesion: 2.0"),
         (["--friction", "0.1", "--material", "sand"], "cannot be combined"),
@@ -71,3 +72,10 @@ def test_bad_arguments_give_one_line_and_exit_code_2(env, tmp_path, args, fragme
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and fragment in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_actions_beyond_the_arms_limits_are_refused_before_simulating(env, tmp_path):
+    proc = run(env, "--friction", "0.1", "--particles", "100", "--actions", "3,3;10,3", "--out", str(tmp_path))
+    assert proc.returncode == 2 and proc.stdout == ""
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "incline" in lines[0] and "10" in lines[0], proc.stderr

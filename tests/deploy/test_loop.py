@@ -24,6 +24,7 @@ from powder_codesign.deploy import (
     dispense,
     read_log,
 )
+from powder_codesign.env.task import TaskConfig
 from powder_codesign.sim import ParticleParams
 
 pytestmark = pytest.mark.timeout(60)
@@ -39,6 +40,8 @@ def _bed_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
     mp.setenv("POWDER_CODESIGN_CACHE", str(tmp_path_factory.mktemp("loop-cache")))
     yield
     mp.undo()
+
+STEP = TaskConfig().max_incline_deg  # degrees of incline at action +1 (the policy scaling's default)
 
 
 class TiltUntilDone:
@@ -86,7 +89,7 @@ def test_a_dose_with_the_twin_on_the_simulated_balance(twin, tmp_path):
         assert after["reading_mg"] >= before["reading_mg"] - 0.011  # powder does not jump back into the tool
     for row in rows:
         assert row["stable"] and 0.0 <= row["pitch_deg"] <= 45.0 and 0.0 <= row["shake_mm"] <= 3.0
-        wanted = 3.0 * row["action_incline"]  # kept within the pitch range [0°, 45°]
+        wanted = STEP * row["action_incline"]  # kept within the pitch range [0°, 45°]
         assert row["incline_deg"] == pytest.approx(min(max(wanted, -row["pitch_deg"]), 45.0 - row["pitch_deg"]))
     assert result.to_dict()["steps"] == rows
 
@@ -159,7 +162,7 @@ def test_readings_wait_for_stability_within_a_bound_and_pitch_stays_in_range():
     result = dispense(TiltUntilDone(), balance, robot, target_mg=5.0, steps=3, stable_timeout_s=0.05, poll_s=0.01)
     assert balance.tared == 1
     assert [s.stable for s in result.steps] == [True, False, False] and not result.final_stable
-    assert [s.pitch_deg for s in result.steps] == [0.0, 3.0, 6.0]
+    assert [s.pitch_deg for s in result.steps] == [0.0, STEP, 2 * STEP]
     # at pitch 0 a policy that tips back is kept level, as the environment keeps the pitch within [0°, 45°]
     back = dispense(TiltUntilDone(), ScriptedBalance([(9.0, True)]), PointRobot(), target_mg=5.0, steps=2)
     assert [(s.action_incline, s.incline_deg) for s in back.steps] == [(-1.0, 0.0), (-1.0, 0.0)]

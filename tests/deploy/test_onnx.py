@@ -19,6 +19,7 @@ import powder_codesign  # noqa: F401
 from powder_codesign.deploy import OnnxPolicy, PolicyFileError, PolicyScaling, PolicySidecar, export_policy
 from powder_codesign.deploy.onnx_policy import file_sha256, sidecar_path
 from powder_codesign.env import ENV_ID
+from powder_codesign.env.task import TaskConfig
 from powder_codesign.train import SACSettings, TrainingRun
 
 pytestmark = pytest.mark.timeout(120)
@@ -73,9 +74,10 @@ def test_the_policy_observes_and_acts_exactly_as_the_environment(exported):
         assert 0.0 <= shake <= 3.0
     env.close()
     s = policy.scaling
-    assert (s.target_scale_mg, s.max_pitch_deg, s.max_incline_deg, s.max_shake_mm) == (2.0, 45.0, 3.0, 3.0)
-    assert s.command([2.0, -3.0]) == (3.0, 0.0)  # clipped to [-1, 1] first
-    assert s.command([0.5, 0.0]) == (1.5, 1.5)
+    step = TaskConfig().max_incline_deg  # the policy acts on the task's action scale
+    assert (s.target_scale_mg, s.max_pitch_deg, s.max_incline_deg, s.max_shake_mm) == (2.0, 45.0, step, 3.0)
+    assert s.command([2.0, -3.0]) == (step, 0.0)  # clipped to [-1, 1] first
+    assert s.command([0.5, 0.0]) == (0.5 * step, 1.5)
     assert np.array_equal(s.observation(-0.3, 2.0, 90.0), np.array([0.0, 1.0, 1.0], np.float32))
     assert s.observation(1e6, 2.0, 0.0)[0] == 10.0
     assert policy.step(1.0, 2.0, 9.0).observation == pytest.approx((0.5, 1.0, 0.2))
@@ -137,6 +139,8 @@ def test_sidecar_round_trip(exported):
     assert read.run_folder == str(run.folder.resolve()) and read.onnx_sha256 == file_sha256(path)
     assert read.scaling == PolicyScaling(2.0) and read.opset >= 17
     assert read.task["steps"] == 10 and read.task["materials"] == ["salt"]
+    # the load the policy was trained on: the (default) fill and the explicit mg override of this run
+    assert read.task["fill"] == [0.8, 1.0] and read.task["load_mg"] == [6.0, 8.0]
     copy = path.parent / "copy.json"
     read.write(copy)
     assert PolicySidecar.read(copy) == read

@@ -10,14 +10,21 @@ from gymnasium.utils.env_checker import check_env
 import powder_codesign  # noqa: F401  (registers the environment)
 from powder_codesign import ToolDesign
 from powder_codesign.env import ENV_ID
-from powder_codesign.env.task import IN_DISTRIBUTION
+from powder_codesign.env.task import IN_DISTRIBUTION, TaskConfig
+from powder_codesign.sim import fidelity_config
+from powder_codesign.sim.loading import brim_full_particles
+from powder_codesign.sim.rollout import default_particles
 
 SMALL = {"load_mg": (6.0, 8.0), "target_mg": 2.0}  # 120–160 particles: fast
 
 
-@pytest.fixture(autouse=True)
-def _bed_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("POWDER_CODESIGN_CACHE", str(tmp_path / "cache"))
+@pytest.fixture(autouse=True, scope="module")
+def _bed_cache(tmp_path_factory):
+    # one fresh cache for the module: the tool's capacity and the beds are measured once, not per test
+    mp = pytest.MonkeyPatch()
+    mp.setenv("POWDER_CODESIGN_CACHE", str(tmp_path_factory.mktemp("cache")))
+    yield
+    mp.undo()
 
 
 @pytest.mark.parametrize("fidelity", ["low", "high"])
@@ -66,8 +73,27 @@ def test_info_observation_and_load_scaling():
     ratio = ToolDesign.preset("simbohb-b").capacity() / ToolDesign().capacity()
     lo_b, hi_b = env.unwrapped.particle_range
     lo_s, hi_s = standard.unwrapped.particle_range
-    assert (lo_s, hi_s) == (800, 1200)  # 40–60 mg at 0.05 mg
+    # the default load is a scoop: 80–100 % of the tool's measured capacity (SPEC §3)
+    full = brim_full_particles(ToolDesign(), fidelity_config("low"))
+    assert (lo_s, hi_s) == (round(0.8 * full), full)
+    assert 40.0 < lo_s * 0.05 < hi_s * 0.05 < 80.0  # mg: a micro-spoon's scoop
     assert lo_b == pytest.approx(lo_s * ratio, abs=1) and hi_b == pytest.approx(hi_s * ratio, abs=1)
+
+
+def test_a_load_in_mg_overrides_the_fill_and_scales_with_capacity():
+    config = fidelity_config("low")
+    big = ToolDesign(1.5, 1.5)
+    ratio = big.capacity() / ToolDesign().capacity()
+    assert TaskConfig(load_mg=(40.0, 60.0)).particle_range(ToolDesign(), config) == (800, 1200)  # 0.05 mg each
+    lo, hi = TaskConfig(load_mg=(40.0, 60.0)).particle_range(big, config)
+    assert lo == pytest.approx(800 * ratio, abs=1) and hi == pytest.approx(1200 * ratio, abs=1)
+    full = brim_full_particles(ToolDesign(), config)
+    assert TaskConfig(fill=0.5).particle_range(ToolDesign(), config) == (round(0.5 * full),) * 2
+    env = gym.make("PowderWeighing-v0", **SMALL).unwrapped
+    assert env.particle_range == (120, 160)
+    for bad in ({"fill": (0.9, 0.8)}, {"fill": 1.5}, {"fill": 0.0}):
+        with pytest.raises(ValueError, match="fill"):
+            TaskConfig(**bad)
 
 
 def test_materials_and_targets_are_drawn_uniformly_and_reproducibly():
@@ -103,11 +129,13 @@ def test_rgb_rendering_shows_the_scene():
 
 def test_maximal_actions_reach_the_default_dose_of_every_in_distribution_powder():
     # SPEC §3: the defaults let a controller dispense 15 mg of every in-distribution material within 10
-    # steps (standard tool, mean load); and the 28° sand dispenses more than the 41° semolina.
+    # steps (standard tool, middle load: a 90 % fill); and the 28° sand dispenses more than the 41° semolina.
     env = gym.make(ENV_ID).unwrapped
+    middle = default_particles(ToolDesign(), fidelity_config("low"))
+    assert env.particle_range[0] < middle < env.particle_range[1]
     dispensed = {}
     for name in IN_DISTRIBUTION:
-        env.reset(seed=0, options={"material": name, "parameter_set": 0, "n_particles": 1000})
+        env.reset(seed=0, options={"material": name, "parameter_set": 0, "n_particles": middle})
         for _ in range(10):
             *_, info = env.step(np.ones(2, dtype=np.float32))
         dispensed[name] = info["dispensed_mg"]

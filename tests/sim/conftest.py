@@ -37,6 +37,21 @@ def run_actions(sim: PowderSim, actions: list[tuple[float, float]]) -> list:
     return [sim.step(incline, shake) for incline, shake in actions]
 
 
+#: The incline per move the tests use: within the arm's limit (MotionConfig().max_incline_deg()) and the task's.
+TILT_STEP_DEG = 3.0
+
+
+def tilt_to(sim: PowderSim, pitch_deg: float, step_deg: float = TILT_STEP_DEG) -> int:
+    """Incline *sim* to *pitch_deg* in moves of at most *step_deg* (a single larger move is beyond the arm's
+    limits and raises MotionLimitError), without settling in between; returns the substeps run."""
+    if not 0.0 <= pitch_deg <= 45.0:
+        raise ValueError(f"pitch_deg: {pitch_deg!r} must be within the simulator's [0°, 45°]")
+    substeps = 0
+    while abs(remaining := pitch_deg - float(np.degrees(sim.pitch))) > 1e-9:
+        substeps += sim.incline(float(np.clip(remaining, -step_deg, step_deg)))
+    return substeps
+
+
 def overlap_stats(positions: np.ndarray, radius: float) -> tuple[float, float]:
     """Mean and max overlap of touching pairs, as fractions of the diameter."""
     from scipy.spatial import cKDTree

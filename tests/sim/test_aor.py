@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 
 from powder_codesign.sim.aor import AorSetup, fit_heap_angle, measure_aor, pedestal_grid, plot_heap
-from powder_codesign.sim.calibrate import _within_cohesion, max_cohesion, params_from_unit, select_sets
+from powder_codesign.sim.calibrate import (
+    SPACE,
+    WALL_AXIS,
+    WALL_FRICTION,
+    _constrained,
+    max_cohesion,
+    params_from_unit,
+    select_sets,
+)
 from powder_codesign.sim.materials import ParticleParams
 
 SMALL = AorSetup(pedestal_radius=2.0, batch=40, max_particles=700)
@@ -99,6 +107,23 @@ def test_only_cohesive_powders_are_calibrated_with_cohesion():
     assert max_cohesion(28.0) == max_cohesion(40.0) == 0.0  # Carr: "excellent" to "fair" flow without aid
     assert max_cohesion(41.0) == max_cohesion(51.0) == 0.5
     u = np.array([[0.3, 0.9, 0.6], [0.1, 0.0, 0.2]])
-    assert params_from_unit(_within_cohesion(u, 0.0)[0]).cohesion == 0.0
-    assert np.array_equal(_within_cohesion(u, 0.5), u)
-    assert _within_cohesion(u, 0.25)[0, 1] == 0.5 and _within_cohesion(u, 0.25)[0, 0] == 0.3
+    wall = WALL_FRICTION["sand"]
+    assert params_from_unit(_constrained(u, 0.0, wall)[0]).cohesion == 0.0
+    # cohesion within its full range is untouched, and so are friction and the input
+    full = _constrained(u, 0.5, wall)
+    assert np.array_equal(full[:, :WALL_AXIS], u[:, :WALL_AXIS]) and u[0, WALL_AXIS] == 0.6
+    assert _constrained(u, 0.25, wall)[0, 1] == 0.5 and _constrained(u, 0.25, wall)[0, 0] == 0.3
+
+
+def test_calibration_fixes_the_wall_friction_to_the_powders_friction_against_pla():
+    u = np.array([[0.3, 0.9, 0.6], [0.1, 0.0, 0.2]])
+    for name, wall in WALL_FRICTION.items():
+        fixed = _constrained(u, 0.5, wall)
+        for row in fixed:
+            p = params_from_unit(row)
+            assert p.wall_friction_static == pytest.approx(wall), name
+            assert p.wall_friction_dynamic == pytest.approx(0.8 * wall), name
+    _, lo, hi, _ = SPACE[WALL_AXIS]
+    for bad in (lo - 0.01, hi + 0.01):
+        with pytest.raises(ValueError, match="wall_friction"):
+            _constrained(u, 0.5, bad)

@@ -113,6 +113,7 @@ def deploy_command(policy_file, balance_spec, baud, parity, robot_spec, target_m
     from powder_codesign.deploy.sartorius import SartoriusBalance
     from powder_codesign.deploy.sim_balance import SimulatedSartorius
     from powder_codesign.deploy.sim_robot import SimulatedRobot
+    from powder_codesign.env.task import TaskConfig
     from powder_codesign.morphology import ToolDesign
     from powder_codesign.sim.config import fidelity_config
 
@@ -123,9 +124,10 @@ def deploy_command(policy_file, balance_spec, baud, parity, robot_spec, target_m
     steps = steps or int(card.task.get("steps", 10))
     params, powder = _powder(material, parameter_set, friction, card.task.get("materials") or [])
     fidelity = fidelity or card.task.get("fidelity") or "low"
-    load = load_mg if load_mg is not None else sum(card.task.get("load_mg", [40.0, 60.0])) / 2
-    n_particles = max(1, round(load * design.capacity() / ToolDesign().capacity()
-                               / fidelity_config(fidelity).particle_mass_mg))
+    trained = card.task.get("load_mg")
+    load = TaskConfig(fill=tuple(card.task.get("fill") or (0.8, 1.0)),
+                      load_mg=load_mg if load_mg is not None else (tuple(trained) if trained else None))
+    n_particles = round(sum(load.particle_range(design, fidelity_config("low"))) / 2)  # the middle load
     with contextlib.ExitStack() as stack:
         if config is not None:  # open a real balance first: a wrong port is a bad argument
             try:

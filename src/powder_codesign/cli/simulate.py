@@ -55,6 +55,8 @@ def _human(r: dict[str, Any]) -> str:
     for i, s in enumerate(r["steps"], start=1):
         lines.append(f"step {i:>2}     pitch {s['pitch_deg']:5.1f}°  dispensed {s['dispensed_mg']:6.2f} mg  "
                      f"reading {s['reading_mg']:6.2f} mg  spilled {s['spilled_mg']:5.2f} mg  t {s['time_s']:5.2f} s")
+    lines.append(f"motion      peaks {r['peak_acceleration_m_s2']:.2f} m/s², {r['peak_jerk_m_s3']:.0f} m/s³, "
+                 f"{r['peak_angular_acceleration_rad_s2']:.1f} rad/s² (within the arm's limits)")
     for kind, path in r["files"].items():
         lines.append(f"{kind:<11} {path}")
     return "\n".join(lines)
@@ -76,9 +78,10 @@ def _human(r: dict[str, Any]) -> str:
 @click.option("--fidelity", type=click.Choice(["low", "high"]), default="low", show_default=True,
               help="low: training simulator; high: vial on a balance.")
 @click.option("--actions", default=_actions_text(DEFAULT_ACTIONS), show_default=True,
-              help="Per step 'incline_deg,shake_mm', steps separated by ';'.")
+              help="Per step 'incline_deg,shake_mm', steps separated by ';' (within the arm's limits: "
+                   "at most 6.2° and 3.58 mm a step with the default timings).")
 @click.option("--particles", type=int, default=None,
-              help="Particles in the initial load (default: 50 mg in the standard tool, scaled by capacity).")
+              help="Particles in the initial load (default: 90 % of the tool's measured capacity, a scoop).")
 @click.option("--frames-per-step", type=int, default=4, show_default=True,
               help="Instants recorded per step (1: only the ends of the steps, exactly as an episode).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the load and the balance noise.")

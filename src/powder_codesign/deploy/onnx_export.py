@@ -152,7 +152,8 @@ def export_policy(run: Any, out: str | Path, *, opset: int = MIN_OPSET, check_ob
     sidecar = PolicySidecar(
         scaling=scaling, design_key=run.design.key, design=run.design.to_dict(),
         run_folder=str(Path(run.folder).resolve()), run_state=state, onnx_sha256=file_sha256(out), opset=opset,
-        task={"steps": task.steps, "target_mg": list(task.target_mg), "load_mg": list(task.load_mg),
+        task={"steps": task.steps, "target_mg": list(task.target_mg), "fill": list(task.fill),
+              "load_mg": None if task.load_mg is None else list(task.load_mg),
               "materials": list(task.materials), "fidelity": state.get("fidelity")},
         check={"max_abs_diff": diff, "observations": len(observations), "tolerance": tolerance,
                "torch": torch.__version__, "stable_baselines3": stable_baselines3.__version__,

@@ -72,7 +72,7 @@ class PolicyScaling:
     #: Mass that the observation scales to 1 (mg): the largest training target.
     target_scale_mg: float
     max_pitch_deg: float = 45.0
-    max_incline_deg: float = 3.0
+    max_incline_deg: float = 5.0
     max_shake_mm: float = 3.0
     observation_low: tuple[float, float, float] = (0.0, 0.0, 0.0)
     observation_high: tuple[float, float, float] = (10.0, 10.0, 1.0)

@@ -5,6 +5,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from powder_codesign.morphology import ToolDesign
+from powder_codesign.sim.config import SimConfig
+from powder_codesign.sim.loading import brim_full_particles
 from powder_codesign.sim.materials import IN_DISTRIBUTION_AOR
 
 IN_DISTRIBUTION = ("sand", "salt", "sugar", "semolina")
@@ -25,24 +28,32 @@ class TaskConfig:
     """The weighing task.
 
     :param target_mg: target dose (mg), or a (low, high) range drawn uniformly per episode.
-    :param load_mg: the initial load of the *standard* tool (mg), drawn uniformly per episode; a design
-        carries this times capacity(design) / capacity(standard).
+    :param fill: the initial load as a fraction of the tool's measured capacity (a scoop), or a (low, high)
+        range drawn uniformly per episode; the default 80–100 % is about 49–61 mg for the standard tool
+        (:func:`~powder_codesign.sim.loading.brim_full_particles`).
+    :param load_mg: instead of *fill*, the initial load of the *standard* tool in mg (a design carries this
+        times capacity(design) / capacity(standard)); ``None``: use *fill*.
     :param materials: materials drawn uniformly per episode (default: the four in-distribution powders).
     :param steps: steps per episode T.
-    :param max_incline_deg: pitch change at action +1 (degrees; the action range is symmetric).
+    :param max_incline_deg: pitch change at action +1 (degrees; the action range is symmetric). 5° (SPEC §3
+        said 3°): with 3° the pitch reaches only 30° in 10 steps, where semolina has barely started to flow
+        (4–8 mg after 10 maximal steps, measured); 5° in 0.2 s is within the arm's limits.
     :param max_shake_mm: retraction at shake action +1 (mm); action −1 is no shake.
     """
 
     target_mg: float | tuple[float, float] = 15.0
-    load_mg: float | tuple[float, float] = (40.0, 60.0)
+    fill: float | tuple[float, float] = (0.8, 1.0)
+    load_mg: float | tuple[float, float] | None = None
     materials: tuple[str, ...] = field(default=IN_DISTRIBUTION)
     steps: int = 10
-    max_incline_deg: float = 3.0
+    max_incline_deg: float = 5.0
     max_shake_mm: float = 3.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "target_mg", _range(self.target_mg, "target_mg", 0.1, 1000.0))
-        object.__setattr__(self, "load_mg", _range(self.load_mg, "load_mg", 0.5, 5000.0))
+        object.__setattr__(self, "fill", _range(self.fill, "fill", 0.01, 1.0))
+        if self.load_mg is not None:
+            object.__setattr__(self, "load_mg", _range(self.load_mg, "load_mg", 0.5, 5000.0))
         if isinstance(self.materials, str):
             object.__setattr__(self, "materials", (self.materials,))
         object.__setattr__(self, "materials", tuple(self.materials))
@@ -53,6 +64,16 @@ class TaskConfig:
         for name in ("max_incline_deg", "max_shake_mm"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: {getattr(self, name)!r} must be positive")
+
+    def particle_range(self, design: ToolDesign, config: SimConfig) -> tuple[int, int]:
+        """The (fewest, most) particles of *design*'s initial load at the solver settings *config*."""
+        if self.load_mg is None:
+            full = brim_full_particles(design, config)
+            lo, hi = self.fill  # type: ignore[misc]
+            return max(1, round(lo * full)), max(1, round(hi * full))
+        scale = design.capacity() / ToolDesign().capacity()
+        lo, hi = self.load_mg  # type: ignore[misc]
+        return max(1, round(lo * scale / config.particle_mass_mg)), max(1, round(hi * scale / config.particle_mass_mg))
 
     @property
     def target_scale(self) -> float:

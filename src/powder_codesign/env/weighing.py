@@ -23,7 +23,7 @@ class PowderWeighingEnv(gym.Env):
 
     Observation (float32, order 1): (w_current, w_target) / the largest target, and pitch / 45°.
     ``w_current`` is the dispensed mass (low fidelity) or the balance reading (high fidelity).
-    Action in [−1, 1]² (values outside are clipped): ``a[0]`` changes the pitch by ``a[0] × 3°`` (tip
+    Action in [−1, 1]² (values outside are clipped): ``a[0]`` changes the pitch by ``a[0] × 5°`` (tip
     down positive, pitch kept in [0°, 45°]); ``a[1]`` sets the shake's retraction ``(a[1] + 1) / 2 × 3 mm``.
     Each step inclines, shakes once and waits for the powder to settle. Reward
     R_t = (Δ_{t−1} − Δ_t) / w_target with Δ_t = |w_target − w_t|, Δ_0 = w_target, so the return is
@@ -33,7 +33,10 @@ class PowderWeighingEnv(gym.Env):
     :param fidelity: ``"low"`` (training) or ``"high"`` (the bench's digital twin).
     :param materials: material names drawn per episode (default: sand, salt, sugar, semolina).
     :param target_mg: target dose in mg, or a (low, high) range.
-    :param load_mg: load of the standard tool in mg (scaled with the design's capacity), or a range.
+    :param fill: initial load as a fraction of the tool's measured capacity, or a (low, high) range
+        (default 0.8–1.0: a scoop).
+    :param load_mg: instead of *fill*, the load of the standard tool in mg (scaled with the design's
+        capacity), or a range.
     :param render_mode: ``None`` or ``"rgb_array"``.
     :param library: materials by name (default: the shipped calibrated library).
     :param threads: solver threads.
@@ -43,7 +46,8 @@ class PowderWeighingEnv(gym.Env):
 
     def __init__(self, design: ToolDesign | str = "standard", fidelity: str = "low",
                  materials: Sequence[str] | None = None, target_mg: float | tuple[float, float] = 15.0,
-                 load_mg: float | tuple[float, float] = (40.0, 60.0), render_mode: str | None = None,
+                 fill: float | tuple[float, float] = (0.8, 1.0), load_mg: float | tuple[float, float] | None = None,
+                 render_mode: str | None = None,
                  library: dict[str, Material] | None = None, threads: int = 1, task: TaskConfig | None = None):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: {render_mode!r} is not supported; use None or 'rgb_array'")
@@ -53,7 +57,7 @@ class PowderWeighingEnv(gym.Env):
         self.fidelity = fidelity
         self.config = fidelity_config(fidelity)
         if task is None:
-            task = TaskConfig(target_mg=target_mg, load_mg=load_mg,
+            task = TaskConfig(target_mg=target_mg, fill=fill, load_mg=load_mg,
                               **({} if materials is None else {"materials": tuple(materials)}))
         self.task = task
         self.library = library if library is not None else load_library()
@@ -62,10 +66,8 @@ class PowderWeighingEnv(gym.Env):
             raise ValueError(f"materials: {unknown} not in the library; choose from {', '.join(self.library)}")
         self.render_mode = render_mode
         self.threads = threads
-        scale = self.design.capacity() / ToolDesign().capacity()
-        mass = self.config.particle_mass_mg
-        self.particle_range = (max(1, round(task.load_mg[0] * scale / mass)),  # type: ignore[index]
-                               max(1, round(task.load_mg[1] * scale / mass)))  # type: ignore[index]
+        # the load is settled at the training (low) fidelity's settings, as every bed
+        self.particle_range = task.particle_range(self.design, fidelity_config("low"))
         self.observation_space = spaces.Box(low=np.array([0.0, 0.0, 0.0], dtype=np.float32),
                                             high=np.array([10.0, 10.0, 1.0], dtype=np.float32), dtype=np.float32)
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
@@ -77,8 +79,9 @@ class PowderWeighingEnv(gym.Env):
         """The settled bed of the largest load for this material and parameter set (cached)."""
         key = (material.name, index)
         if key not in self._beds:
-            self._beds[key] = settled_bed(self.design, material.parameter_sets[index], self.particle_range[1],
-                                          fidelity_config("low"))
+            # a few more than the largest load, so that a bed that lost a particle over the rim still holds it
+            most = self.particle_range[1] + max(1, round(0.03 * self.particle_range[1]))
+            self._beds[key] = settled_bed(self.design, material.parameter_sets[index], most, fidelity_config("low"))
         return self._beds[key]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

@@ -11,7 +11,9 @@ single test scatters by 1–2° between seeds), each re-measured with fresh seed
 and kept only if that re-measurement is within ±2° of the target; it is what the library reports.
 
 Parameters searched (friction_dynamic and wall_friction_dynamic are tied to their static values;
-cohesion only for cohesive powders, see :func:`max_cohesion`):
+cohesion only for cohesive powders, see :func:`max_cohesion`; the wall friction is not fitted: it is the
+powder's friction against the tool's material, printed PLA, :data:`WALL_FRICTION`, and stays a
+coordinate of the shared history so that every test informs every powder):
 
 =====================  ============  =====
 parameter              bounds        scale
@@ -33,7 +35,7 @@ import math
 import sys
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +68,26 @@ SPACE: tuple[tuple[str, float, float, bool], ...] = (
 
 COHESION_AXIS = 1  # index of cohesion in SPACE
 FREE_FLOWING_MAX_DEG = 40.0  # Carr's flowability classes up to "fair" (AoR ≤ 40°) flow without aid
+
+WALL_AXIS = 2  # index of wall_friction_static in SPACE
+
+#: Static friction of each shipped powder against printed PLA (the tool's and the AoR pedestal's material).
+#: Assumed, not measured here: wall friction angles of dry granular solids against smooth polymer coupons
+#: (Jenike / ASTM D6128 wall-friction tests) lie at about 15–30°, free-flowing coarse grains at the low end
+#: and fine cohesive powders at the high end, and printed PLA slides on itself at 0.12–0.38; we take
+#: φ_w = 20° for sand rising to 30° for flour. A user should measure theirs (a tilting coupon of the printed
+#: material); docs/materials.md says how. The simulator reproduces it: a layer on a PLA plate slides once
+#: a/g exceeds it (tests/sim/test_physics.py).
+WALL_FRICTION: dict[str, float] = {
+    "sand": 0.36,
+    "salt": 0.40,
+    "sugar": 0.42,
+    "semolina": 0.47,
+    "sodium_bicarbonate": 0.50,
+    "pectin": 0.53,
+    "flour": 0.58,
+}
+DEFAULT_WALL_FRICTION = 0.45  # a user powder's, unless given (the middle of the shipped ones)
 
 IN_DISTRIBUTION = (28.0, 41.0)
 AOR_NOTE = ("assumed: the paper names sand, salt, sugar and semolina for its flowability points 28°, 32°, 36°, "
@@ -106,10 +128,19 @@ def max_cohesion(aor_deg: float) -> float:
     return 0.0 if aor_deg <= FREE_FLOWING_MAX_DEG else SPACE[COHESION_AXIS][2]
 
 
-def _within_cohesion(u: np.ndarray, limit: float) -> np.ndarray:
-    """Points *u* (rows in the unit cube) with the cohesion coordinate clipped to the unit value of *limit*."""
+def _unit_wall(wall_friction: float) -> float:
+    _, lo, hi, _ = SPACE[WALL_AXIS]
+    if not lo <= wall_friction <= hi:
+        raise ValueError(f"wall_friction: {wall_friction!r} must be in [{lo:g}, {hi:g}]")
+    return (wall_friction - lo) / (hi - lo)
+
+
+def _constrained(u: np.ndarray, limit: float, wall_friction: float) -> np.ndarray:
+    """Points *u* (rows in the unit cube) with the cohesion coordinate clipped to the unit value of *limit*
+    and the wall coordinate at *wall_friction*."""
     u = np.array(u, dtype=float)
     u[..., COHESION_AXIS] = np.minimum(u[..., COHESION_AXIS], limit / SPACE[COHESION_AXIS][2])
+    u[..., WALL_AXIS] = _unit_wall(wall_friction)
     return u
 
 
@@ -179,12 +210,32 @@ def select_sets(history: list[Evaluation], target: float, k: int,
     return chosen
 
 
+def spread_points(gp: GaussianProcessRegressor, target: float, k: int, limit: float, wall_friction: float,
+                  seed: int = 0, tolerance: float = TOLERANCE_DEG) -> list[tuple[np.ndarray, float]]:
+    """Up to *k* points (with their predicted AoR) where the GP predicts *target* within *tolerance*, spread
+    out: the best first, then each the farthest from those already taken (maximin), so that the K sets
+    span the parameters that give the powder its angle instead of crowding where the search sampled."""
+    pool = _constrained(qmc.Sobol(len(SPACE), scramble=True, seed=seed).random(4096), limit, wall_friction)
+    predicted = gp.predict(pool)
+    near = np.abs(predicted - target) <= tolerance
+    pool, predicted = pool[near], predicted[near]
+    if len(pool) == 0:
+        return []
+    order = [int(np.argmin(np.abs(predicted - target)))]
+    gap = np.linalg.norm(pool - pool[order[0]], axis=1)
+    while len(order) < min(k, len(pool)):
+        order.append(int(np.argmax(gap)))
+        gap = np.minimum(gap, np.linalg.norm(pool - pool[order[-1]], axis=1))
+    return [(pool[i], float(predicted[i])) for i in order]
+
+
 def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDGET, seed: int = 0,
                        config: SimConfig | None = None, history: list[Evaluation] | None = None,
-                       n_init: int = 8, note: str = "") -> Material:
+                       n_init: int = 8, note: str = "", wall_friction: float | None = None) -> Material:
     """Calibrate *k* parameter sets of the powder *name* to the target angle of repose *aor_deg* with
-    *budget* AoR tests of Bayesian optimisation (progress on stderr). *history* (appended to in place)
-    holds earlier tests at the same *config* to start from."""
+    *budget* AoR tests of Bayesian optimisation (progress on stderr), at its friction against the tool
+    *wall_friction* (default: :data:`WALL_FRICTION`'s, else :data:`DEFAULT_WALL_FRICTION`). *history*
+    (appended to in place) holds earlier tests at the same *config* to start from."""
     if not (isinstance(k, int) and k >= 1):
         raise ValueError(f"k: {k!r} must be an integer ≥ 1")
     if not (isinstance(budget, int) and budget >= 1):
@@ -194,9 +245,12 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
     config = config or fidelity_config("low")
     history = history if history is not None else []
     limit = max_cohesion(aor_deg)
+    wall = WALL_FRICTION.get(name, DEFAULT_WALL_FRICTION) if wall_friction is None else float(wall_friction)
+    _unit_wall(wall)
 
-    def eligible() -> list[Evaluation]:  # tests this powder may use (the history may hold stickier ones)
-        return [e for e in history if e.params.cohesion <= limit + 1e-12]
+    def eligible() -> list[Evaluation]:  # tests this powder may use (other powders' walls, stickier ones: not)
+        return [e for e in history
+                if e.params.cohesion <= limit + 1e-12 and abs(e.params.wall_friction_static - wall) < 1e-9]
 
     rng = np.random.default_rng(seed)
     draws = rng.standard_normal(256)
@@ -205,14 +259,14 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
     init = qmc.Sobol(len(SPACE), scramble=True, seed=seed).random(max(0, n_init - len(eligible())))
     for i in range(budget):
         if i < len(init):
-            u = _within_cohesion(init[i], limit)
+            u = _constrained(init[i], limit, wall)
         else:
             gp = _fit_gp(history, seed)
             best = min(abs(e.aor_deg - aor_deg) for e in eligible())
             pool = qmc.Sobol(len(SPACE), scramble=True, seed=int(rng.integers(1 << 31))).random(1024)
             near = [np.array(e.u) for e in sorted(eligible(), key=lambda e: abs(e.aor_deg - aor_deg))[:5]]
             local = np.concatenate([c + rng.normal(0.0, 0.06, size=(100, len(SPACE))) for c in near])
-            pool = _within_cohesion(np.clip(np.concatenate([pool, local]), 0.0, 1.0), limit)
+            pool = _constrained(np.clip(np.concatenate([pool, local]), 0.0, 1.0), limit, wall)
             u = pool[int(np.argmax(_expected_improvement(gp, pool, aor_deg, best, draws)))]
         history.append(_evaluate(u, next_seed, config))
         next_seed += 1
@@ -220,9 +274,14 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
         _log(f"[{name} {aor_deg:.0f}°] {i + 1}/{budget}: AoR {e.aor_deg:5.1f}° at μ={e.params.friction_static:.3f} "
              f"coh={e.params.cohesion:.3f} μw={e.params.wall_friction_static:.3f} "
              f"({time.perf_counter() - start:.0f} s)")
-    # candidates in the GP's order; a set is kept only if a fresh-seed re-measurement (mean of REPEATS
-    # tests) lands within ±2°
-    candidates = select_sets(eligible(), aor_deg, 3 * k, _fit_gp(history, seed))
+    # candidates spread over the parameters the GP predicts within ±1° of the target (with the wall friction
+    # fixed and no cohesion, that is an interval of friction); a set is kept only if a fresh-seed
+    # re-measurement (mean of REPEATS tests) lands within ±2°
+    gp = _fit_gp(history, seed)
+    candidates = [Evaluation(tuple(float(x) for x in u), params_from_unit(u), -1, float(a))
+                  for u, a in spread_points(gp, aor_deg, 3 * k, limit, wall, seed)]
+    candidates += [e for e in select_sets(eligible(), aor_deg, 3 * k, gp)
+                   if all(np.linalg.norm(np.subtract(e.u, c.u)) >= DISTINCT / 4 for c in candidates)]
     chosen, remeasured, rejected, far = [], [], [], []
     for j, e in enumerate(candidates):
         if abs(e.aor_deg - aor_deg) > 2 * ACCEPT_DEG:
@@ -247,7 +306,8 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
     _log(f"[{name} {aor_deg:.0f}°] done in {time.perf_counter() - start:.0f} s: {within}/{len(chosen)} within ±2°, "
          f"re-measured mean {np.mean(remeasured):.1f}°")
     lo, hi = IN_DISTRIBUTION
-    return Material(name=name, aor_deg=float(aor_deg), parameter_sets=tuple(e.params for e in chosen),
+    exact = {"wall_friction_static": wall, "wall_friction_dynamic": DYNAMIC_RATIO * wall}  # not the unit cube's
+    return Material(name=name, aor_deg=float(aor_deg), parameter_sets=tuple(replace(e.params, **exact) for e in chosen),
                     measured_aor_deg=tuple(round(float(a), 3) for a in remeasured),
                     in_distribution=lo <= aor_deg <= hi, note=note)
 
@@ -293,7 +353,7 @@ def build_library(materials: dict[str, float] | None = None, path: str | Path | 
         note = AOR_NOTE if name in ("sand", "salt", "sugar", "semolina") else f"target AoR {aor:g}° (SPEC §2.1)"
         note = (notes or {}).get(name, note)
         done.append(calibrate_material(name, aor, k=k, budget=budget, seed=seed + i, config=config,
-                                       history=history, note=note))
+                                       history=history, note=note, wall_friction=WALL_FRICTION.get(name)))
         atomic_write_json(path, _library(config, _merged(kept, done)))
     return _library(config, _merged(kept, done))
 

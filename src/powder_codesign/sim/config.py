@@ -27,9 +27,15 @@ class SimConfig:
     :param rest_speed: the powder is at rest when every particle is slower than this (mm/s)...
     :param rest_time: ...for this long (s).
     :param remove_margin: a particle this far (mm) below the tool's lowest point has left it.
-    :param vial: high fidelity: a vial and a balance under the tool (else particles leaving count as
-        dispensed, low fidelity).
+    :param balance: high fidelity: the balance's settling response and noise (the reading); in low
+        fidelity the reading is the mass that reached the vial. Both count what a particle's free flight
+        lands in the vial's opening, the rest as spilled.
     :param vial_drop_mm: height of the tool tip above the vial opening (mm).
+    :param vial_offset_mm: horizontal distance of the vial's axis ahead of the tip at rest, along the tool
+        axis (mm): where the powder's stream lands. Powder leaves the tip at 0.1–0.2 m/s (it slides off
+        the tilted bowl and the shake's return pushes it forward at up to 0.12 m/s) and lands 4–12 mm ahead
+        of the tip (median 6.7 mm, sand under 10 maximal steps, measured): centred under the tip, a 20 mm
+        vial caught only two thirds of it, so the twin, like an operator, puts the vial under the stream.
     :param vial_diameter_mm: inner diameter of the vial (mm).
     :param balance_tau: first-order settling time constant of the balance (s).
     :param readability_mg: balance readability (mg).
@@ -39,7 +45,7 @@ class SimConfig:
 
     radius_mm: float = 0.18
     particle_mass_mg: float = 0.05
-    dt: float = 1.0 / 1000.0
+    dt: float = 1.0 / 2000.0
     iterations: int = 3
     sor: float = 1.7
     shock: float = 1.0
@@ -48,8 +54,9 @@ class SimConfig:
     rest_speed: float = 5.0
     rest_time: float = 0.02
     remove_margin: float = 1.0
-    vial: bool = False
+    balance: bool = False
     vial_drop_mm: float = 40.0
+    vial_offset_mm: float = 5.0
     vial_diameter_mm: float = 20.0
     balance_tau: float = 0.3
     readability_mg: float = 0.1
@@ -63,6 +70,8 @@ class SimConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0):
                 raise ValueError(f"{name}: {value!r} must be a positive number")
+        if not (isinstance(self.vial_offset_mm, (int, float)) and abs(self.vial_offset_mm) < self.vial_diameter_mm):
+            raise ValueError(f"vial_offset_mm: {self.vial_offset_mm!r} must be a number within ±vial_diameter_mm")
         if self.particle_mass_mg > 0.05 + 1e-12:
             raise ValueError(f"particle_mass_mg: {self.particle_mass_mg} exceeds 0.05 mg (milligram resolution)")
         if not (isinstance(self.iterations, int) and self.iterations >= 1):
@@ -100,13 +109,17 @@ class SimConfig:
         return asdict(self)
 
 
-# Both fidelities share the solver's substep and iteration count: PBD friction depends on both, so a
-# material calibrated at one setting flows differently at another (measured: the same powder and script
-# dispensed 7.2 mg at 1 ms / 3 iterations and 1.7 mg at 0.5 ms / 4 iterations). High fidelity adds the
-# bench (vial, balance, spillage) and waits longer for the powder to come to rest.
+# Both fidelities share the solver's stepping: PBD friction depends on the substep and the iteration count,
+# so a material calibrated at one setting flows differently at another (measured: the same powder and
+# script dispensed 7.2 mg at 1 ms / 3 iterations and 1.7 mg at 0.5 ms / 4 iterations). Chosen by
+# measurement (docs/sim.md): 0.5 ms with 3 iterations keeps the brim-full beds of the micro-spoon below
+# 2 % mean and 10 % max overlap, sand included (about 0.9 % / 5 %; 1 ms with 3 iterations: 3.7 % / 15 %,
+# with 6: 1.7 % / 17 %). "Small steps" (1/3 ms, one iteration) packs as well but its single Jacobi pass
+# cannot hold a heap: the AoR test gives 10–16° for any friction up to 1. High fidelity adds the balance
+# (settling response and noise) and waits longer for the powder to come to rest.
 FIDELITIES: dict[str, SimConfig] = {
     "low": SimConfig(),
-    "high": SimConfig(vial=True, rest_speed=2.0, rest_time=0.05),
+    "high": SimConfig(balance=True, rest_speed=2.0, rest_time=0.05),
 }
 
 

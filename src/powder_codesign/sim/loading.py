@@ -15,7 +15,7 @@ from powder_codesign.sim.config import SimConfig
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.utils.io import atomic_write_bytes
 
-BED_VERSION = 2  # bump when the solver's physics changes: cached beds settled by older kernels are stale
+BED_VERSION = 3  # bump when the solver's physics or the geometry changes: older cached beds are stale
 SETTLE_SECONDS = 1.0
 
 
@@ -49,6 +49,33 @@ def _bed_key(design: ToolDesign, params: ParticleParams, n: int, config: SimConf
     blob = json.dumps([BED_VERSION, design.key, params.key, n, config.radius_mm, config.dt, config.iterations,
                        config.sor, config.shock, seed])
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
+
+
+#: The powder whose settled bed measures a tool's capacity in particles (a mid-range, cohesionless one).
+REFERENCE_POWDER = ParticleParams(friction_static=0.3, friction_dynamic=0.24, wall_friction_static=0.3,
+                                  wall_friction_dynamic=0.24)
+
+
+def brim_full_particles(design: ToolDesign, config: SimConfig) -> int:
+    """The particles a scoop-filled *design* holds: those a settled brim-full bed of the standard tool holds
+    below its rim (measured once per particle size and stepping, with :data:`REFERENCE_POWDER`, and
+    cached), scaled by capacity(design) / capacity(standard) (SPEC §3)."""
+    standard = ToolDesign()
+    key = _bed_key(standard, REFERENCE_POWDER, 0, config, 0)
+    path = cache_dir() / "capacity" / f"{key}.json"
+    count = None
+    if path.exists():
+        try:
+            count = int(json.loads(path.read_text())["particles"])
+        except (OSError, ValueError, KeyError, TypeError):
+            path.unlink(missing_ok=True)
+    if count is None:
+        volume = 4.0 / 3.0 * np.pi * config.radius_mm**3
+        overfill = round(1.3 * 0.64 * standard.capacity() / volume)  # well above a random close packing
+        bed = settled_bed(standard, REFERENCE_POWDER, overfill, config, use_cache=False)
+        count = int(np.sum(bed[:, 2] < 0.0))
+        atomic_write_bytes(path, json.dumps({"particles": count, "overfill": overfill}).encode())
+    return max(1, round(count * design.capacity() / standard.capacity()))
 
 
 def settled_bed(design: ToolDesign, params: ParticleParams, n: int, config: SimConfig, seed: int = 0,

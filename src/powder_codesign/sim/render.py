@@ -38,7 +38,7 @@ POWDER_COLOUR = np.array([0.86, 0.66, 0.30])
 SPILLED_COLOUR = np.array([0.85, 0.15, 0.10])
 VIAL_COLOUR = (0.45, 0.45, 0.50)
 VIAL_WALL_MM = 1.0
-X_VIEW = (-26.0, 14.0)  # world x shown (mm): the bowl at every pitch, the vial, the start of the handle
+X_VIEW = (-26.0, 18.0)  # world x shown (mm): the bowl at every pitch, the vial, the start of the handle
 Y_VIEW = (-13.0, 13.0)
 Z_TOP = 16.0
 PX_PER_MM = 9.0
@@ -162,17 +162,15 @@ class Snapshot:
         m = config.particle_mass_mg
         tip = sim.pivot_x
         in_tool = tool_to_world(sim.positions(), sim.pitch, tip, shift_mm)
-        left = float(sim.n_initial - int(sim.in_scene.sum())) * m
-        if config.vial:
-            dispensed = float(sim.in_vial.sum()) * m
-            if reading_mg is None:
-                reading_mg = round(sim.balance.response(sim.time) / config.readability_mg) * config.readability_mg
-        else:
-            dispensed = left
-            reading_mg = left if reading_mg is None else reading_mg
+        in_vial = int(sim.in_vial.sum())
+        spilled_mg = (sim.n_initial - int(sim.in_scene.sum()) - in_vial) * m
+        dispensed = in_vial * m
+        if reading_mg is None:
+            reading_mg = (round(sim.balance.response(sim.time) / config.readability_mg) * config.readability_mg
+                          if config.balance else dispensed)
         falling, spilled = _falling(sim)
         return cls(sim.time, math.degrees(sim.pitch), shift_mm, in_tool, falling, spilled, dispensed,
-                   float(reading_mg), left - dispensed)
+                   float(reading_mg), spilled_mg)
 
 
 def _falling(sim: PowderSim) -> tuple[np.ndarray, np.ndarray]:
@@ -185,24 +183,23 @@ def _falling(sim: PowderSim) -> tuple[np.ndarray, np.ndarray]:
     x = rows[:, 1] + rows[:, 4] * tau
     y = rows[:, 2] + rows[:, 5] * tau
     z = rows[:, 3] + rows[:, 6] * tau - 0.5 * GRAVITY * tau * tau
-    spilled = np.zeros(len(gone), dtype=bool)
-    if config.vial:
-        in_vial = sim.in_vial[gone]
-        spilled = ~in_vial
-        inside = in_vial & (z < -config.vial_drop_mm)
-        if inside.any():  # down the vial: kept inside its wall
-            rho = np.hypot(x[inside], y[inside])
-            limit = config.vial_diameter_mm / 2 - config.radius_mm
-            scale = np.minimum(1.0, limit / np.maximum(rho, 1e-12))
-            x[inside] *= scale
-            y[inside] *= scale
+    in_vial = sim.in_vial[gone]
+    spilled = ~in_vial
+    inside = in_vial & (z < -config.vial_drop_mm)
+    if inside.any():  # down the vial: kept inside its wall
+        centre = config.vial_offset_mm
+        rho = np.hypot(x[inside] - centre, y[inside])
+        limit = config.vial_diameter_mm / 2 - config.radius_mm
+        scale = np.minimum(1.0, limit / np.maximum(rho, 1e-12))
+        x[inside] = centre + (x[inside] - centre) * scale
+        y[inside] *= scale
     pos = np.column_stack([x, y, z])
     shown = z > _z_bottom(config) - config.radius_mm
     return pos[shown], spilled[shown]
 
 
 def _z_bottom(config: SimConfig) -> float:
-    return -(config.vial_drop_mm + 8.0) if config.vial else -18.0
+    return -(config.vial_drop_mm + 8.0)
 
 
 # ---------------------------------------------------------------------------------------- frames
@@ -259,8 +256,7 @@ class FrameRenderer:
 
         self.side = axes(pad, w_side, h_side, (X_VIEW, (z_lo, Z_TOP)), "side (x–z)")
         self.top_ax = axes(2 * pad + w_side, w_top, h_top, (X_VIEW, Y_VIEW), "top (x–y)") if top else None
-        if config.vial:
-            self._draw_vial()
+        self._draw_vial()
         # the clock to the substep, so that frames of different instants always differ
         self.time_decimals = next(d for d in range(2, 10) if abs(config.dt * 10**d - round(config.dt * 10**d)) < 1e-6)
         line_mm = 3.0
@@ -279,12 +275,13 @@ class FrameRenderer:
     def _draw_vial(self) -> None:
         c = self.config
         r, top, bottom = c.vial_diameter_mm / 2, -c.vial_drop_mm, _z_bottom(c) - 1.0
-        for x0 in (-r - VIAL_WALL_MM, r):
+        centre = c.vial_offset_mm
+        for x0 in (centre - r - VIAL_WALL_MM, centre + r):
             self.side.add_patch(Rectangle((x0, bottom), VIAL_WALL_MM, top - bottom, facecolor=VIAL_COLOUR,
                                           alpha=0.6, edgecolor="none", zorder=2))
-        self.side.text(r + VIAL_WALL_MM + 0.8, top - 1.0, "vial", fontsize=7, color="0.35", va="top")
+        self.side.text(centre + r + VIAL_WALL_MM + 0.8, top - 1.0, "vial", fontsize=7, color="0.35", va="top")
         if self.top_ax is not None:
-            self.top_ax.add_patch(Circle((0.0, 0.0), r + VIAL_WALL_MM / 2, fill=False, edgecolor=VIAL_COLOUR,
+            self.top_ax.add_patch(Circle((centre, 0.0), r + VIAL_WALL_MM / 2, fill=False, edgecolor=VIAL_COLOUR,
                                          linewidth=VIAL_WALL_MM * PX_PER_MM * 72 / DPI, alpha=0.45, zorder=1))
 
     # ------------------------------------------------------------------------------ one frame
@@ -316,9 +313,10 @@ class FrameRenderer:
             self._moving.append(_particle_collection(ax, pts[:, :2], depth, _shade(base, depth), c.radius_mm))
 
         line = (f"t = {snap.time_s:.{self.time_decimals}f} s    pitch = {snap.pitch_deg:4.1f}°    "
-                f"dispensed = {snap.dispensed_mg:5.2f} mg")
-        if c.vial:
-            line += f"    reading = {snap.reading_mg:5.1f} mg    spilled = {snap.spilled_mg:5.2f} mg"
+                f"in vial = {snap.dispensed_mg:5.2f} mg")
+        if c.balance:
+            line += f"    reading = {snap.reading_mg:5.1f} mg"
+        line += f"    spilled = {snap.spilled_mg:5.2f} mg"
         self.caption.set_text(line)
         self.canvas.draw()
         return np.asarray(self.canvas.buffer_rgba())[:, :, :3].copy()

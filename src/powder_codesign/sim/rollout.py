@@ -17,27 +17,23 @@ from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim import kernels as K
 from powder_codesign.sim import motion
 from powder_codesign.sim.config import SimConfig, fidelity_config
-from powder_codesign.sim.loading import settled_bed
+from powder_codesign.sim.loading import brim_full_particles, settled_bed
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.render import FrameRenderer, Snapshot, write_gif
 from powder_codesign.sim.simulator import MAX_PITCH_DEG, PowderSim, StepResult
 from powder_codesign.utils.io import atomic_write_bytes, atomic_write_text
 
-LOAD_MG = 50.0  # the middle of the default 40–60 mg load of the standard tool (SPEC §3)
+FILL = 0.9  # the middle of the task's default 80–100 % fill (SPEC §3)
 MAX_SHAKE_MM = 3.0
-# tilt towards the rim in larger steps, then shake harder while tilting on: pitch 5° … 40°
-DEFAULT_ACTIONS: tuple[tuple[float, float], ...] = (
-    (5.0, 1.0), (5.0, 1.0), (5.0, 2.0), (5.0, 2.0), (4.0, 3.0),
-    (4.0, 3.0), (3.0, 3.0), (3.0, 3.0), (3.0, 3.0), (3.0, 3.0),
-)
+# ten maximal steps of the task: 5° of incline and a full 3 mm shake each
+DEFAULT_ACTIONS: tuple[tuple[float, float], ...] = ((5.0, 3.0),) * 10
 CSV_FIELDS = ("step", "phase", "time_s", "dispensed_mg", "reading_mg", "spilled_mg", "in_tool_mg", "pitch_deg",
               "shift_mm")
 
 
 def default_particles(design: ToolDesign, config: SimConfig) -> int:
-    """The 50 mg load of the standard tool, scaled by the design's capacity (SPEC §3)."""
-    scale = design.capacity() / ToolDesign().capacity()
-    return max(1, round(LOAD_MG * scale / config.particle_mass_mg))
+    """The task's middle load: 90 % of the design's measured capacity (SPEC §3)."""
+    return max(1, round(FILL * brim_full_particles(design, config)))
 
 
 def parse_actions(text: str) -> tuple[tuple[float, float], ...]:
@@ -58,17 +54,24 @@ def parse_actions(text: str) -> tuple[tuple[float, float], ...]:
     return check_actions(actions)
 
 
-def check_actions(actions: Sequence[Sequence[float]]) -> tuple[tuple[float, float], ...]:
-    """*actions* as a tuple of (incline_deg, shake_mm), each within the primitives' ranges."""
+def check_actions(actions: Sequence[Sequence[float]], timing: motion.MotionConfig | None = None
+                  ) -> tuple[tuple[float, float], ...]:
+    """*actions* as a tuple of (incline_deg, shake_mm), each within the primitives' ranges and, with the
+    primitives' *timing* (default: :class:`~powder_codesign.sim.motion.MotionConfig`'s), the arm's limits:
+    refused before anything is simulated."""
+    timing = timing or motion.MotionConfig()
+    most_incline = min(MAX_PITCH_DEG, timing.max_incline_deg())
+    most_shake = min(MAX_SHAKE_MM, timing.max_shake_mm())
     out = []
     for i, action in enumerate(actions):
         if len(action) != 2:
             raise ValueError(f"actions[{i}]: {action!r} must be (incline_deg, shake_mm)")
         incline, shake = float(action[0]), float(action[1])
-        if not (math.isfinite(incline) and abs(incline) <= MAX_PITCH_DEG):
-            raise ValueError(f"actions[{i}]: incline {incline} is outside [−{MAX_PITCH_DEG:g}, {MAX_PITCH_DEG:g}]°")
-        if not (math.isfinite(shake) and 0.0 <= shake <= MAX_SHAKE_MM):
-            raise ValueError(f"actions[{i}]: shake {shake} is outside [0, {MAX_SHAKE_MM:g}] mm")
+        if not (math.isfinite(incline) and abs(incline) <= most_incline):
+            raise ValueError(f"actions[{i}]: incline {incline:g}° is outside [−{most_incline:.3g}, "
+                             f"{most_incline:.3g}]° (the arm's limits for a {timing.incline_time:g} s incline)")
+        if not (math.isfinite(shake) and 0.0 <= shake <= most_shake):
+            raise ValueError(f"actions[{i}]: shake {shake:g} mm is outside [0, {most_shake:.3g}] mm")
         out.append((incline, shake))
     if not out:
         raise ValueError("actions: none given; a rollout needs at least one step")
@@ -109,6 +112,7 @@ class Rollout:
     curve: tuple[CurvePoint, ...]
     snapshots: tuple[Snapshot, ...]
     wall_s: float
+    peaks: motion.MotionPeaks  # of the commanded schedule
 
     def csv_text(self) -> str:
         """The curve as CSV, one row per instant (``phase == "end"`` rows are the step results)."""
@@ -132,13 +136,12 @@ class Rollout:
         fig = Figure(figsize=(7.0, 3.8), dpi=dpi)
         FigureCanvasAgg(fig)
         ax = fig.add_subplot(111)
-        ax.plot(t, [p.dispensed_mg for p in self.curve], color="tab:orange", lw=1.8,
-                label="in vial" if self.config.vial else "dispensed")
+        ax.plot(t, [p.dispensed_mg for p in self.curve], color="tab:orange", lw=1.8, label="in vial")
         ax.plot([p.time_s for p in ends], [p.dispensed_mg for p in ends], "o", color="tab:orange", ms=4)
-        if self.config.vial:
+        if self.config.balance:
             ax.step(t, [p.reading_mg for p in self.curve], where="post", color="tab:blue", lw=1.2,
                     label="balance reading")
-            ax.plot(t, [p.spilled_mg for p in self.curve], color="tab:red", lw=1.2, label="spilled")
+        ax.plot(t, [p.spilled_mg for p in self.curve], color="tab:red", lw=1.2, label="spilled")
         for p in ends:
             ax.axvline(p.time_s, color="0.85", lw=0.6, zorder=0)
         ax.set_xlabel("time (s)")
@@ -209,9 +212,9 @@ def _step_in_pieces(sim: PowderSim, incline_deg: float, shake_mm: float, pieces:
             continue
         # built when the previous phase is done, from the pitch it left, as PowderSim.step does
         if phase == 0:
-            sched = motion.incline(sim.pitch, math.radians(target), timing.incline_time, dt)
+            sched = sim.incline_schedule(incline_deg)
         elif phase == 1:
-            sched = motion.shake(sim.pitch, shake_mm, timing.retract_time, timing.return_time, dt)
+            sched = sim.shake_schedule(shake_mm)
         else:
             sched = motion.hold(sim.pitch, timing.settle_time, dt)
         bounds = sorted({c - offset for c in cuts if offset < c <= offset + length} | {length})
@@ -232,7 +235,7 @@ def _step_in_pieces(sim: PowderSim, incline_deg: float, shake_mm: float, pieces:
 def rollout(design: ToolDesign, material_params: ParticleParams, actions: Sequence[Sequence[float]] = DEFAULT_ACTIONS,
             fidelity: str = "low", n_particles: int | None = None, frames_per_step: int = 1, seed: int = 0,
             on_step: Callable[[int, StepResult], None] | None = None) -> Rollout:
-    """Step a simulator loaded with *n_particles* settled particles (default: the 50 mg load scaled by
+    """Step a simulator loaded with *n_particles* settled particles (default: 90 % of the tool's measured
     capacity) through *actions* ((incline_deg, shake_mm) per step), recording *frames_per_step* instants
     per step: with 1, the end of each step, exactly :meth:`PowderSim.step`; with more, also instants at
     equal fractions of the step's nominal duration (see :func:`_step_in_pieces`). *on_step(i, result)*
@@ -243,13 +246,13 @@ def rollout(design: ToolDesign, material_params: ParticleParams, actions: Sequen
         raise ValueError(f"material_params: {material_params!r} must be ParticleParams")
     config = fidelity_config(fidelity)
     actions = check_actions(actions)
-    n = default_particles(design, config) if n_particles is None else n_particles
-    if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1):
-        raise ValueError(f"n_particles: {n_particles!r} must be an integer ≥ 1")
     if not (isinstance(frames_per_step, (int, np.integer)) and 1 <= frames_per_step <= 50):
         raise ValueError(f"frames_per_step: {frames_per_step!r} must be an integer in [1, 50]")
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
         raise ValueError(f"seed: {seed!r} must be an integer")
+    n = default_particles(design, config) if n_particles is None else n_particles  # may settle a bed: last
+    if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1):
+        raise ValueError(f"n_particles: {n_particles!r} must be an integer ≥ 1")
 
     clock = time.perf_counter()
     sim = PowderSim(design, config, seed=seed)
@@ -273,7 +276,7 @@ def rollout(design: ToolDesign, material_params: ParticleParams, actions: Sequen
         if on_step is not None:
             on_step(i, result)
     return Rollout(design, material_params, config, fidelity, int(n), int(seed), actions, tuple(results),
-                   tuple(curve), tuple(snaps), time.perf_counter() - clock)
+                   tuple(curve), tuple(snaps), time.perf_counter() - clock, sim.peaks)
 
 
 def summary(ro: Rollout) -> dict[str, Any]:
@@ -296,4 +299,11 @@ def summary(ro: Rollout) -> dict[str, Any]:
         "sim_time_s": final.time_s,
         "instants": len(ro.curve),
         "simulate_wall_s": ro.wall_s,
+        # what the commanded schedule demanded of the arm (maxima over the rollout, SI units)
+        "peak_speed_m_s": ro.peaks.speed_m_s,
+        "peak_acceleration_m_s2": ro.peaks.acceleration_m_s2,
+        "peak_jerk_m_s3": ro.peaks.jerk_m_s3,
+        "peak_angular_speed_rad_s": ro.peaks.angular_speed_rad_s,
+        "peak_angular_acceleration_rad_s2": ro.peaks.angular_acceleration_rad_s2,
+        "peak_angular_jerk_rad_s3": ro.peaks.angular_jerk_rad_s3,
     }

@@ -28,8 +28,8 @@ def _grid_for(design: ToolDesign) -> SdfGrid:
 class StepResult:
     """What one step did. Masses in mg, time in s, angle in degrees."""
 
-    dispensed_mg: float  # left the tool (low fidelity) / landed in the vial (high fidelity)
-    spilled_mg: float  # left the tool and missed the vial (high fidelity)
+    dispensed_mg: float  # landed in the vial (its free flight entered the opening)
+    spilled_mg: float  # left the tool and missed the vial
     in_tool_mg: float
     reading_mg: float  # what the robot observes: dispensed mass (low) or the balance reading (high)
     pitch_deg: float
@@ -41,11 +41,12 @@ class PowderSim(ParticleSystem):
     """Granular powder in a tool whose pitch and axial position follow the motion primitives.
 
     The simulation frame is the tool frame; the tool pitches about its tip, which at rest is the world
-    origin, with the vial (high fidelity) centred below it.
+    origin, with the vial below it (its axis ``config.vial_offset_mm`` ahead of the tip, under the stream).
 
     :param design: the tool.
     :param config: solver and bench settings (``fidelity_config('low' | 'high')``).
-    :param motion_config: timing of incline, shake and settling.
+    :param motion_config: timing of incline, shake and settling, and the arm's limits every move is
+        checked against (a move beyond them raises :class:`~powder_codesign.sim.motion.MotionLimitError`).
     :param seed: seed of the balance noise.
     :param threads: numba threads for the solver (results do not depend on it).
     """
@@ -67,6 +68,7 @@ class PowderSim(ParticleSystem):
         self.balance = BalanceModel(self.config.balance_tau, self.config.readability_mg, self.config.noise_mg,
                                     self.rng)
         self._accounted = np.zeros(self.n_initial, dtype=bool)
+        self.peaks = motion.MotionPeaks()  # of every move commanded since the load
 
     def world_positions(self) -> np.ndarray:
         """Positions of the particles in the scene in the world frame."""
@@ -84,23 +86,37 @@ class PowderSim(ParticleSystem):
     def hold(self, duration: float, settle: bool = False) -> int:
         return self.run(motion.hold(self.pitch, duration, self.config.dt), settle=settle)
 
+    def incline_schedule(self, delta_deg: float) -> np.ndarray:
+        """The checked schedule of an incline by *delta_deg* (tip down positive) from the current pitch, the
+        target kept within [0°, 45°]; empty if the pitch would not change. Records its peaks."""
+        pitch = math.degrees(self.pitch)
+        target = float(np.clip(pitch + delta_deg, 0.0, MAX_PITCH_DEG))
+        if abs(target - pitch) < 1e-9:
+            return np.zeros((0, 6))
+        self.peaks = self.peaks.max(self.motion.check_incline(target - pitch))
+        return motion.incline(self.pitch, math.radians(target), self.motion.incline_time, self.config.dt)
+
+    def shake_schedule(self, distance_mm: float) -> np.ndarray:
+        """The checked schedule of a shake by *distance_mm* (empty for none). Records its peaks."""
+        if distance_mm <= 0:
+            return np.zeros((0, 6))
+        self.peaks = self.peaks.max(self.motion.check_shake(distance_mm))
+        return motion.shake(self.pitch, distance_mm, self.motion.retract_time, self.motion.return_time,
+                            self.config.dt)
+
     def incline(self, delta_deg: float) -> int:
         """Change the pitch by *delta_deg* (tip down positive), kept within [0°, 45°]."""
-        target = float(np.clip(math.degrees(self.pitch) + delta_deg, 0.0, MAX_PITCH_DEG))
-        if abs(target - math.degrees(self.pitch)) < 1e-9:
-            return 0
-        return self.run(motion.incline(self.pitch, math.radians(target), self.motion.incline_time, self.config.dt))
+        return self.run(self.incline_schedule(delta_deg))
 
     def shake(self, distance_mm: float) -> int:
-        """Retract by *distance_mm* along the tool axis and return quickly."""
-        if distance_mm <= 0:
-            return 0
-        return self.run(motion.shake(self.pitch, distance_mm, self.motion.retract_time, self.motion.return_time,
-                                     self.config.dt))
+        """Retract by *distance_mm* along the tool axis and return."""
+        return self.run(self.shake_schedule(distance_mm))
 
     def step(self, incline_deg: float, shake_mm: float) -> StepResult:
         """Incline, shake once, wait for the powder to rest (bounded); in high fidelity also for the
         balance reading to settle (bounded)."""
+        if not (math.isfinite(incline_deg) and math.isfinite(shake_mm)):
+            raise ValueError(f"step: incline_deg={incline_deg!r} and shake_mm={shake_mm!r} must be finite numbers")
         start = self.substep
         self.incline(incline_deg)
         self.shake(shake_mm)
@@ -112,7 +128,7 @@ class PowderSim(ParticleSystem):
         the reading has settled to half the readability, at most ``max_balance_wait``. Returns the time to
         read the balance at (now, in low fidelity)."""
         observe_at = self.time
-        if self.config.vial:
+        if self.config.balance:
             last = max(self.balance.times, default=0.0)
             wait = max(last - observe_at, 0.0) + self.balance.settle_time(max(last, observe_at),
                                                                          self.config.readability_mg / 2)
@@ -123,10 +139,11 @@ class PowderSim(ParticleSystem):
 
     # ------------------------------------------------------------------------------ accounting
     def _account_departures(self) -> None:
-        """Follow particles that left since the last call on their ballistic fall to the vial."""
+        """Follow particles that left since the last call on their ballistic fall to the vial's opening
+        (analytic): those that enter it are dispensed, the rest spilled (both fidelities)."""
         new = ~self.in_scene & ~self._accounted
         self._accounted |= new
-        if not self.config.vial or not new.any():
+        if not new.any():
             return
         left = np.flatnonzero(new)
         rows = self.removal[left]
@@ -135,19 +152,19 @@ class PowderSim(ParticleSystem):
         drop = z + self.config.vial_drop_mm  # height above the vial opening
         fall = (vz + np.sqrt(np.maximum(vz * vz + 2 * GRAVITY * drop, 0.0))) / GRAVITY
         xl, yl = x + vx * fall, y + vy * fall
-        inside = (drop > 0) & (np.hypot(xl, yl) < self.config.vial_diameter_mm / 2 - self.config.radius_mm)
+        centre = self.config.vial_offset_mm
+        inside = (drop > 0) & (np.hypot(xl - centre, yl) < self.config.vial_diameter_mm / 2 - self.config.radius_mm)
         self.in_vial[left[inside]] = True
-        self.balance.add(t0[inside] + fall[inside], np.full(int(inside.sum()), self.config.particle_mass_mg))
+        if self.config.balance:
+            self.balance.add(t0[inside] + fall[inside], np.full(int(inside.sum()), self.config.particle_mass_mg))
 
     def result(self, observe_at: float | None = None, substeps: int = 0) -> StepResult:
         """Masses now; the balance is read at *observe_at* (default: now)."""
         observe_at = self.time if observe_at is None else observe_at
         m = self.config.particle_mass_mg
-        in_tool = float(np.sum(self.in_scene)) * m
-        left = float(self.n_initial) * m - in_tool
-        if self.config.vial:
-            dispensed = float(self.in_vial.sum()) * m
-            spilled, reading = left - dispensed, self.balance.read(observe_at)
-        else:
-            dispensed, spilled, reading = left, 0.0, left
-        return StepResult(dispensed, spilled, in_tool, reading, math.degrees(self.pitch), observe_at, substeps)
+        in_tool, in_vial = int(np.sum(self.in_scene)), int(np.sum(self.in_vial))
+        spilled = self.n_initial - in_tool - in_vial  # counts, not differences of masses (no −1e-15)
+        dispensed = in_vial * m
+        reading = self.balance.read(observe_at) if self.config.balance else dispensed
+        return StepResult(dispensed, spilled * m, in_tool * m, reading, math.degrees(self.pitch), observe_at,
+                          substeps)

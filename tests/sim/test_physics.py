@@ -1,0 +1,163 @@
+"""Granular physics a scientist would check (SPEC §2.2), on the calibrated powders and feasible motions.
+
+Each test runs the simulator as the task does (the standard micro-spoon filled as a scoop fills it, motions
+within the arm's limits) and compares with what granular physics predicts. Rollouts are shared through a
+cache, so the module costs a few rollouts per powder.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import numpy as np
+import pytest
+
+from powder_codesign import ToolDesign
+from powder_codesign.sim import PowderSim, fidelity_config, load_library, motion
+from powder_codesign.sim.aor import AorSetup, fit_heap_angle, measure_aor, pedestal_grid
+from powder_codesign.sim.config import GRAVITY
+from powder_codesign.sim.loading import brim_full_particles, settled_bed
+from powder_codesign.sim.materials import ParticleParams
+from powder_codesign.sim.particles import ParticleSystem
+
+IN_DISTRIBUTION = ("sand", "salt", "sugar", "semolina")
+MAX_STEP = (5.0, 3.0)  # the task's largest action: 5° of incline, a 3 mm shake
+SHAKE_TIME = 0.05  # each way, s
+
+
+def _loaded(design: ToolDesign, params: ParticleParams, fidelity: str, fill: float = 0.9) -> PowderSim:
+    low = fidelity_config("low")
+    full = brim_full_particles(design, low)
+    n = round(fill * full)
+    bed = settled_bed(design, params, full + max(1, round(0.03 * full)), low)
+    sim = PowderSim(design, fidelity_config(fidelity), seed=0)
+    sim.load(bed[np.argsort(bed[:, 2], kind="stable")[:n]], params)
+    return sim
+
+
+@cache
+def max_steps(design: str, material: str, parameter_set: int, fidelity: str) -> tuple[float, float, float]:
+    """(in vial, spilled, left the tool) in mg after 10 maximal steps from a 90 % fill."""
+    params = load_library()[material].parameter_sets[parameter_set]
+    sim = _loaded(ToolDesign.preset(design), params, fidelity)
+    for _ in range(10):
+        result = sim.step(*MAX_STEP)
+    return result.dispensed_mg, result.spilled_mg, result.dispensed_mg + result.spilled_mg
+
+
+# ------------------------------------------------------------------------------------------ a plate
+def _shaken_layer(wall_friction: float, gamma: float, cycles: int = 2) -> float:
+    """Largest mean displacement (mm) relative to a flat PLA plate of a single layer of particles on it,
+    during *cycles* horizontal shakes of peak acceleration Γ·g (cycloidal, 0.05 s each way; out and back,
+    so a sliding layer slides back and forth)."""
+    config = fidelity_config("low")
+    r = config.radius_mm
+    params = ParticleParams(friction_static=0.3, friction_dynamic=0.24, wall_friction_static=wall_friction,
+                            wall_friction_dynamic=0.8 * wall_friction)
+    xs = np.arange(-1.0, 1.0 + 1e-9, 2.5 * r)  # apart: no particle touches another
+    gx, gy = np.meshgrid(xs, xs, indexing="ij")
+    layer = np.column_stack([gx.ravel(), gy.ravel(), np.full(gx.size, r)])
+    plate = ParticleSystem(pedestal_grid(3.0, 1.0), config, body_a=3.0, body_c=r)
+    plate.load(layer, params)
+    plate.run(motion.hold(0.0, 0.05, config.dt))  # rests on the plate
+    start = plate.pos[:, 0].copy()
+    distance = gamma * GRAVITY * SHAKE_TIME**2 / (2 * math.pi)  # peak acceleration 2π·d/T² = Γ·g
+    shake = motion.shake(0.0, distance, SHAKE_TIME, SHAKE_TIME, config.dt)
+    worst = 0.0
+    for _ in range(cycles):
+        for k in range(0, len(shake), 5):
+            plate.run(shake[k:k + 5])
+            worst = max(worst, float(np.mean(np.abs(plate.pos[:, 0] - start))))
+    return worst
+
+
+@pytest.mark.parametrize("wall_friction", [0.36, 0.58])
+def test_a_layer_on_a_shaken_plate_stays_put_below_its_wall_friction_and_slides_above(wall_friction):
+    assert _shaken_layer(wall_friction, 0.8 * wall_friction) < 0.005  # Γ below μ_wall: it moves with the plate
+    assert _shaken_layer(wall_friction, 1.25 * wall_friction) > 0.05  # above: it slides
+
+
+# ------------------------------------------------------------------------------------------ a heap
+def test_a_heap_flattens_under_shaking_and_faster_when_shaken_harder():
+    params = load_library()["salt"].parameter_sets[0]
+    config = fidelity_config("low")
+    setup = AorSetup()
+    heap = measure_aor(params, config, seed=1, setup=setup)
+    angles = {}
+    for gamma in (0.1, 0.4):
+        system = ParticleSystem(pedestal_grid(setup.pedestal_radius, setup.pedestal_height, setup.bump_radius),
+                                config, body_a=setup.pedestal_radius, body_c=config.radius_mm)
+        system.load(heap.positions, params)
+        distance = gamma * GRAVITY * SHAKE_TIME**2 / (2 * math.pi)
+        for _ in range(4):
+            system.run(motion.shake(0.0, distance, SHAKE_TIME, SHAKE_TIME, config.dt))
+        system.run(motion.hold(0.0, setup.settle_time, config.dt), settle=True)
+        angles[gamma] = fit_heap_angle(system.positions(), setup.pedestal_radius, surface_offset=config.radius_mm,
+                                       radial_bins=setup.radial_bins, sectors=setup.sectors,
+                                       fit_range=setup.fit_range).angle_deg
+    assert angles[0.4] < heap.angle_deg - 3.0  # Γ = 0.4 tilts the effective gravity by 22°: the flanks fail
+    assert heap.angle_deg - angles[0.4] > 2.0 * (heap.angle_deg - angles[0.1])
+
+
+# ------------------------------------------------------------------------------------------ the spoon
+def _pour_onset_deg(material: str) -> float:
+    """The pitch at which a brim-full standard tool, tilted 3° at a time without shaking, first loses 1 mg."""
+    params = load_library()[material].parameter_sets[0]
+    sim = _loaded(ToolDesign(), params, "low", fill=1.0)
+    while math.degrees(sim.pitch) < 45.0 - 1e-9:
+        result = sim.step(3.0, 0.0)
+        if result.dispensed_mg + result.spilled_mg >= 1.0:
+            return math.degrees(sim.pitch)
+    return math.inf
+
+
+def test_without_shaking_sand_pours_from_a_full_tool_before_45_degrees_and_before_semolina():
+    sand = _pour_onset_deg("sand")
+    assert sand < 45.0
+    assert sand < _pour_onset_deg("semolina")
+
+
+def test_spikes_at_the_tip_hold_back_powder_that_an_open_tip_releases():
+    # the same bowl (1.1 × 1.1); the walled tool even carries more powder (its capacity is larger)
+    walled = max_steps("grid-d1.1-w1.1-full", "semolina", 0, "low")[2]
+    open_tip = max_steps("grid-d1.1-w1.1-manual", "semolina", 0, "low")[2]
+    assert walled < 0.5 * open_tip
+
+
+def test_lower_angle_of_repose_dispenses_more():
+    doses = [max_steps("standard", m, 0, "low")[0] for m in IN_DISTRIBUTION]  # the first parameter sets
+    assert doses == sorted(doses, reverse=True), dict(zip(IN_DISTRIBUTION, doses))
+
+
+@pytest.mark.slow
+def test_lower_angle_of_repose_dispenses_more_on_the_mean_of_three_parameter_sets():
+    doses = [np.mean([max_steps("standard", m, k, "low")[0] for k in range(3)]) for m in IN_DISTRIBUTION]
+    assert doses == sorted(doses, reverse=True), dict(zip(IN_DISTRIBUTION, doses))
+
+
+@pytest.mark.parametrize("material", IN_DISTRIBUTION)
+def test_ten_maximal_steps_dose_15_mg_with_little_spill_and_the_fidelities_agree(material):
+    in_vial, spilled, left = max_steps("standard", material, 0, "high")
+    assert in_vial >= 15.0
+    assert spilled <= 0.1 * left
+    low = max_steps("standard", material, 0, "low")[0]
+    assert abs(low - in_vial) <= max(0.15 * in_vial, 1.5)
+
+
+def test_no_commanded_motion_exceeds_the_arm_limits():
+    sim = _loaded(ToolDesign(), load_library()["salt"].parameter_sets[0], "low", fill=0.5)
+    config = motion.MotionConfig()
+    with pytest.raises(motion.MotionLimitError, match="angular acceleration"):
+        sim.incline(config.max_incline_deg() + 0.1)
+    with pytest.raises(motion.MotionLimitError, match="acceleration"):
+        sim.shake(config.max_shake_mm() + 0.1)
+    assert sim.substep == 0  # refused before anything moved
+    sim.step(*MAX_STEP)
+    limits = config.limits
+    # the schedule the kernel ran has the analytic peaks that were checked
+    schedule = sim.shake_schedule(3.0)
+    assert np.abs(schedule[:, 5]).max() / 1000 == pytest.approx(sim.peaks.acceleration_m_s2, rel=0.01)
+    assert 0 < sim.peaks.acceleration_m_s2 <= limits.max_acceleration_m_s2
+    assert 0 < sim.peaks.jerk_m_s3 <= limits.max_jerk_m_s3
+    assert 0 < sim.peaks.angular_acceleration_rad_s2 <= limits.max_angular_acceleration_rad_s2
