@@ -1,5 +1,10 @@
-"""A scripted controller for comparison: incline until the powder flows, then shake in proportion to the
-mass still missing, and tilt back once the target is reached."""
+"""A scripted controller for comparison: tilt and shake until the dose is well on its way, then hold the
+pitch and keep shaking, tilt back as the last step's increment nears what is missing, and stop as soon as
+the next shake would more likely overshoot than help.
+
+Every shake is a full one: under the arm's limits a short shake moves almost nothing, so the dose is metered
+by the pitch (how much powder lies at the tip) and by the number of shakes.
+"""
 
 from __future__ import annotations
 
@@ -9,21 +14,38 @@ import numpy as np
 class ScriptedController:
     """Maps an observation (w_current, w_target, pitch), scaled as the environment does, to an action.
 
-    :param flow_fraction: the powder counts as flowing once this fraction of the target is dispensed.
-    :param gain: shake strength per missing fraction of the target (1: full shake when all is missing).
-    :param stop_fraction: stop shaking and tilt back when the missing mass is below this fraction.
+    It remembers the last step's increment of the reading (a new episode starts at zero mass and zero
+    pitch) and predicts the next step's from it.
+
+    :param hold_fraction: tilt further (a full step, 5°) while more than this fraction of the target is missing;
+        below it hold the pitch.
+    :param ease: tilt back a step (less powder at the tip, a smaller next increment) while shaking once the
+        missing mass is less than this many times the last step's increment.
+    :param overshoot: stop once the missing mass is less than this fraction of the last step's increment
+        (0.5: stop when the next shake, if it released as much again, would leave a larger error).
     """
 
-    def __init__(self, flow_fraction: float = 0.05, gain: float = 2.0, stop_fraction: float = 0.03):
-        self.flow_fraction, self.gain, self.stop_fraction = flow_fraction, gain, stop_fraction
+    def __init__(self, hold_fraction: float = 0.5, ease: float = 1.5, overshoot: float = 0.5):
+        for name, value, high in (("hold_fraction", hold_fraction, 1.0), ("ease", ease, 10.0),
+                                  ("overshoot", overshoot, 1.0)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= high:
+                raise ValueError(f"{name}: {value!r} must be a number in [0, {high:g}]")
+        self.hold_fraction, self.ease, self.overshoot = float(hold_fraction), float(ease), float(overshoot)
+        self._last: float | None = None
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
-        weight, target = float(observation[0]), float(observation[1])
-        missing = (target - weight) / target if target > 0 else 0.0
-        if missing <= self.stop_fraction:
-            return np.array([-1.0, -1.0], dtype=np.float32)  # tilt back, no shake
-        if weight < self.flow_fraction * target:
-            return np.array([1.0, 1.0], dtype=np.float32)  # not flowing yet: tilt further, shake hard
-        shake = float(np.clip(self.gain * missing, 0.0, 1.0))
-        incline = 0.3 if missing > 0.5 else 0.0
-        return np.array([incline, 2.0 * shake - 1.0], dtype=np.float32)
+        weight, target, pitch = float(observation[0]), float(observation[1]), float(observation[2])
+        if weight == 0.0 and pitch == 0.0:  # a new episode
+            self._last = None
+        increment = 0.0 if self._last is None else max(weight - self._last, 0.0)
+        self._last = weight
+        missing = target - weight
+        if target <= 0 or missing <= 0 or missing < self.overshoot * increment:
+            return np.array([-1.0, -1.0], dtype=np.float32)  # done: tilt back, no shake
+        if missing > self.hold_fraction * target:
+            incline = 1.0  # far from the target: tilt further
+        elif missing < self.ease * increment:
+            incline = -1.0  # the next increment would be about what is missing: ease it
+        else:
+            incline = 0.0
+        return np.array([incline, 1.0], dtype=np.float32)  # always a full shake
