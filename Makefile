@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup demo test lint format bench clean
+.PHONY: setup demo test test-all lint format bench clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 10))' || { echo "Python >= 3.10 required"; exit 1; }
@@ -19,8 +19,11 @@ setup: $(STAMP)  ## create .venv and install the package with its dev extras
 demo: $(STAMP)  ## run the main job on its embedded defaults
 	$(BIN)/powder-codesign demo
 
-test: $(STAMP)  ## run the test suite
-	$(BIN)/python -m pytest
+test: $(STAMP)  ## run the test suite (both cores; the slow tests are left out)
+	$(BIN)/python -m pytest -n 2 --dist loadfile
+
+test-all: $(STAMP)  ## the whole suite, the slow tests included
+	$(BIN)/python -m pytest -n 2 --dist loadfile -m "slow or not slow"
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
