@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from powder_codesign.sim.materials import IN_DISTRIBUTION_AOR
 
 IN_DISTRIBUTION = ("sand", "salt", "sugar", "semolina")
@@ -14,9 +16,16 @@ assert len(IN_DISTRIBUTION) == len(IN_DISTRIBUTION_AOR)
 
 def _range(value: float | Sequence[float], field_name: str, lo: float, hi: float) -> tuple[float, float]:
     """A (low, high) range from a number or a pair, within [lo, hi]."""
-    pair = (float(value), float(value)) if isinstance(value, (int, float)) else tuple(float(v) for v in value)
+    message = f"{field_name}: {value!r} must be a number or a (low, high) pair of numbers within [{lo}, {hi}]"
+
+    def number(v: object) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ValueError(message)  # a string such as "15" is not read as the pair ("1", "5")
+        return float(v)
+
+    pair = tuple(number(v) for v in value) if isinstance(value, (list, tuple, np.ndarray)) else (number(value),) * 2
     if len(pair) != 2 or not (lo <= pair[0] <= pair[1] <= hi):
-        raise ValueError(f"{field_name}: {value!r} must be a number or a (low, high) pair within [{lo}, {hi}]")
+        raise ValueError(message)
     return pair  # type: ignore[return-value]
 
 
@@ -45,14 +54,19 @@ class TaskConfig:
         object.__setattr__(self, "load_mg", _range(self.load_mg, "load_mg", 0.5, 5000.0))
         if isinstance(self.materials, str):
             object.__setattr__(self, "materials", (self.materials,))
+        if not isinstance(self.materials, (list, tuple)):
+            raise ValueError(f"materials: {self.materials!r} must be a list of material names")
         object.__setattr__(self, "materials", tuple(self.materials))
+        if not all(isinstance(m, str) for m in self.materials):
+            raise ValueError(f"materials: {self.materials!r} must be material names (strings)")
         if not self.materials:
             raise ValueError("materials: at least one material is required")
-        if not (isinstance(self.steps, int) and self.steps >= 1):
+        if isinstance(self.steps, bool) or not (isinstance(self.steps, int) and self.steps >= 1):
             raise ValueError(f"steps: {self.steps!r} must be an integer ≥ 1")
         for name in ("max_incline_deg", "max_shake_mm"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: {getattr(self, name)!r} must be positive")
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < float("inf"):
+                raise ValueError(f"{name}: {value!r} must be a positive finite number")
 
     @property
     def target_scale(self) -> float:

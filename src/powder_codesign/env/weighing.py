@@ -18,12 +18,28 @@ from powder_codesign.sim.materials import Material, load_library
 from powder_codesign.sim.simulator import MAX_PITCH_DEG, StepResult
 
 
+def _action(action: Any) -> np.ndarray:
+    """*action* as two float64 numbers; anything else (NaN, ±inf, strings, another shape) is a ValueError."""
+    allowed = "two finite numbers, e.g. np.array([0.5, -1.0]) (values outside [-1, 1] are clipped)"
+    try:
+        raw = np.asarray(action)
+    except (TypeError, ValueError):
+        raise ValueError(f"action: {action!r} is not allowed; give {allowed}") from None
+    if raw.dtype.kind not in "iuf" or raw.size != 2:
+        raise ValueError(f"action: {action!r} is not allowed; give {allowed}")
+    a = raw.astype(np.float64).reshape(2)
+    if not np.isfinite(a).all():
+        raise ValueError(f"action: {a.tolist()!r} is not allowed; give {allowed}")
+    return a
+
+
 class PowderWeighingEnv(gym.Env):
     """Weigh out a dose with a loaded tool held above the vial.
 
     Observation (float32, order 1): (w_current, w_target) / the largest target, and pitch / 45°.
     ``w_current`` is the dispensed mass (low fidelity) or the balance reading (high fidelity).
-    Action in [−1, 1]² (values outside are clipped): ``a[0]`` changes the pitch by ``a[0] × 3°`` (tip
+    Action in [−1, 1]² (finite values outside are clipped; NaN, ±inf, strings or another shape than two
+    numbers are a ``ValueError``): ``a[0]`` changes the pitch by ``a[0] × 3°`` (tip
     down positive, pitch kept in [0°, 45°]); ``a[1]`` sets the shake's retraction ``(a[1] + 1) / 2 × 3 mm``.
     Each step inclines, shakes once and waits for the powder to settle. Reward
     R_t = (Δ_{t−1} − Δ_t) / w_target with Δ_t = |w_target − w_t|, Δ_0 = w_target, so the return is
@@ -97,8 +113,11 @@ class PowderWeighingEnv(gym.Env):
         index = int(rng.integers(len(material.parameter_sets))) if index is None else int(index)
         lo, hi = self.task.target_mg  # type: ignore[misc]
         self.target = float(options.get("target_mg", rng.uniform(lo, hi) if hi > lo else lo))
+        drawn = "n_particles" not in options
         n = int(options.get("n_particles", rng.integers(self.particle_range[0], self.particle_range[1] + 1)))
         bed = self._bed(material, index)
+        if drawn:  # settling may lose a particle or two over the rim: the drawn load is at most the bed
+            n = min(n, len(bed))
         if not 1 <= n <= len(bed):
             raise ValueError(f"n_particles: {n} must be in [1, {len(bed)}]")
         lowest = bed[np.argsort(bed[:, 2], kind="stable")[:n]]  # the rest of a settled bed stays at rest
@@ -115,7 +134,7 @@ class PowderWeighingEnv(gym.Env):
             raise RuntimeError("step() before reset()")
         if self.steps_done >= self.task.steps:
             raise RuntimeError(f"the episode is over after {self.task.steps} steps; call reset()")
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
+        a = np.clip(_action(action), -1.0, 1.0)
         incline = float(a[0]) * self.task.max_incline_deg
         shake = (float(a[1]) + 1.0) / 2.0 * self.task.max_shake_mm
         result = self.sim.step(incline, shake)

@@ -24,6 +24,13 @@ def _grid_for(design: ToolDesign) -> SdfGrid:
     return SdfGrid.for_design(design)
 
 
+def _finite(name: str, value: float) -> None:
+    """A motion's argument must be a finite number: NaN or ±inf would reach the kernel (and crash it)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(value):
+        raise ValueError(f"{name}: {value!r} must be a finite number")
+
+
 @dataclass(frozen=True)
 class StepResult:
     """What one step did. Masses in mg, time in s, angle in degrees."""
@@ -86,6 +93,7 @@ class PowderSim(ParticleSystem):
 
     def incline(self, delta_deg: float) -> int:
         """Change the pitch by *delta_deg* (tip down positive), kept within [0°, 45°]."""
+        _finite("delta_deg", delta_deg)
         target = float(np.clip(math.degrees(self.pitch) + delta_deg, 0.0, MAX_PITCH_DEG))
         if abs(target - math.degrees(self.pitch)) < 1e-9:
             return 0
@@ -93,6 +101,7 @@ class PowderSim(ParticleSystem):
 
     def shake(self, distance_mm: float) -> int:
         """Retract by *distance_mm* along the tool axis and return quickly."""
+        _finite("distance_mm", distance_mm)
         if distance_mm <= 0:
             return 0
         return self.run(motion.shake(self.pitch, distance_mm, self.motion.retract_time, self.motion.return_time,
@@ -101,6 +110,8 @@ class PowderSim(ParticleSystem):
     def step(self, incline_deg: float, shake_mm: float) -> StepResult:
         """Incline, shake once, wait for the powder to rest (bounded); in high fidelity also for the
         balance reading to settle (bounded)."""
+        _finite("incline_deg", incline_deg)
+        _finite("shake_mm", shake_mm)
         start = self.substep
         self.incline(incline_deg)
         self.shake(shake_mm)
