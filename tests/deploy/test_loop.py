@@ -73,7 +73,12 @@ def test_a_dose_with_the_twin_on_the_simulated_balance(twin, tmp_path):
     result = dispense(TiltUntilDone(), balance, robot, target_mg=4.0, steps=10, log=tmp_path / "dose.jsonl",
                       on_step=lambda r: seen.append(r.step))
     assert "T" in pan.commands  # tared first
-    assert seen == list(range(1, 11)) and len(result.steps) == 10
+    assert seen == list(range(1, len(result.steps) + 1)) and 1 <= len(result.steps) <= 10
+    assert result.tolerance_mg == pytest.approx(0.05)  # 5 × the display's 0.01 mg
+    if result.end_reason in ("done", "overdosed"):  # it stopped at the first stable reading ≥ target − tolerance
+        assert result.final_mg >= 4.0 - 0.05 and all(s.reading_mg < 4.0 - 0.05 for s in result.steps)
+    else:
+        assert result.end_reason == "steps exhausted" and len(result.steps) == 10
     rows = read_log(tmp_path / "dose.jsonl")
     assert rows == [asdict(s) for s in result.steps] and result.log == str(tmp_path / "dose.jsonl")
     # the balance weighed the twin's dose: 0 after the tare, the dispensed mass at the end (0.01 mg display)
@@ -153,6 +158,15 @@ class PointRobot(Robot):
         self._pitch = pitch_deg
 
 
+class TipBack(TiltUntilDone):
+    """A policy that always tips back without shaking."""
+
+    def step(self, reading_mg: float, target_mg: float, pitch_deg: float) -> PolicyStep:
+        obs = self.scaling.observation(reading_mg, target_mg, pitch_deg)
+        incline, shake = self.scaling.command((-1.0, -1.0))
+        return PolicyStep(tuple(float(v) for v in obs), (-1.0, -1.0), incline, shake)  # type: ignore[arg-type]
+
+
 def test_readings_wait_for_stability_within_a_bound_and_pitch_stays_in_range():
     balance = ScriptedBalance([(0.0, False), (0.0, True), (1.0, False)])
     robot = PointRobot()
@@ -161,9 +175,9 @@ def test_readings_wait_for_stability_within_a_bound_and_pitch_stays_in_range():
     assert [s.stable for s in result.steps] == [True, False, False] and not result.final_stable
     assert [s.pitch_deg for s in result.steps] == [0.0, 3.0, 6.0]
     # at pitch 0 a policy that tips back is kept level, as the environment keeps the pitch within [0°, 45°]
-    back = dispense(TiltUntilDone(), ScriptedBalance([(9.0, True)]), PointRobot(), target_mg=5.0, steps=2)
+    back = dispense(TipBack(), ScriptedBalance([(1.0, True)]), PointRobot(), target_mg=5.0, steps=2)
     assert [(s.action_incline, s.incline_deg) for s in back.steps] == [(-1.0, 0.0), (-1.0, 0.0)]
-    assert back.error_mg == 4.0
+    assert back.error_mg == 4.0 and back.end_reason == "steps exhausted"
     with pytest.raises(ValueError, match="target_mg"):
         dispense(TiltUntilDone(), balance, robot, target_mg=0.0)
     with pytest.raises(ValueError, match="steps"):
@@ -176,3 +190,41 @@ def test_a_command_outside_the_robot_limits_stops_the_dose(tmp_path):
         dispense(TiltUntilDone(shake=4.0), ScriptedBalance([(0.0, True)]), robot, 5.0, log=tmp_path / "d.jsonl")
     assert isinstance(info.value.cause, RobotLimitError) and info.value.steps == ()
     assert read_log(tmp_path / "d.jsonl") == [] and robot.shakes == []
+
+
+def test_the_dose_stops_once_the_stable_reading_is_within_the_tolerance():
+    """Before: the loop went on tilting and shaking for all its steps (15 mg passed at step 8, 20.8 mg at the end)."""
+    balance = ScriptedBalance([(0.0, True), (5.0, True), (10.0, True), (16.0, False), (14.97, True), (14.97, True)])
+    robot = PointRobot()
+    result = dispense(TiltUntilDone(), balance, robot, target_mg=15.0, steps=10, tolerance_mg=0.05, poll_s=0.0)
+    assert result.end_reason == "done" and len(result.steps) == 3 and len(robot.shakes) == 3
+    assert result.final_mg == 14.97 and result.to_dict()["end_reason"] == "done"
+    # above the target beyond the tolerance: overdosed, no motion after it
+    robot = PointRobot()
+    over = dispense(TiltUntilDone(), ScriptedBalance([(0.0, True), (16.0, True)]), robot, 15.0, tolerance_mg=0.05)
+    assert over.end_reason == "overdosed" and len(over.steps) == 1 and len(robot.shakes) == 1
+    # the default tolerance: 5 × the readability (0.01 mg when the lines do not show it)
+    short = dispense(TiltUntilDone(), ScriptedBalance([(0.0, True)]), PointRobot(), 15.0, steps=2)
+    assert short.end_reason == "steps exhausted" and short.tolerance_mg == pytest.approx(0.05)
+    assert len(short.steps) == 2
+    with pytest.raises(ValueError, match="tolerance_mg"):
+        dispense(TiltUntilDone(), ScriptedBalance([(0.0, True)]), PointRobot(), 15.0, tolerance_mg=float("nan"))
+
+
+def test_an_implausible_reading_aborts_the_dose(tmp_path):
+    """Before: a balance reading 60 mg from step 2 kept the robot tilting and shaking for 10 steps, exit 0."""
+    robot = PointRobot()
+    readings = [(0.0, True), (60.0, True)]
+    with pytest.raises(DoseAborted, match=r"step 2 of 10: balance: reading jumped from 0 mg to 60 mg, more than the "
+                                          r"tool's load of 50 mg") as info:
+        dispense(TiltUntilDone(), ScriptedBalance(readings), robot, 15.0, max_jump_mg=50.0, log=tmp_path / "d.jsonl")
+    assert info.value.to_dict()["end_reason"] == "aborted" and len(robot.shakes) == 1
+    assert len(read_log(tmp_path / "d.jsonl")) == 1
+    # without the load it is at least an overdose: it stops at once
+    robot = PointRobot()
+    assert dispense(TiltUntilDone(), ScriptedBalance(readings), robot, 15.0).end_reason == "overdosed"
+    assert len(robot.shakes) == 1
+    with pytest.raises(DoseAborted, match="negative beyond the tolerance"):
+        dispense(TiltUntilDone(), ScriptedBalance([(0.0, True), (-1.0, True)]), PointRobot(), 15.0)
+    with pytest.raises(DoseAborted, match="not a number"):
+        dispense(TiltUntilDone(), ScriptedBalance([(float("nan"), True)]), PointRobot(), 15.0)

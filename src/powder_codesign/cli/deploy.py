@@ -88,12 +88,15 @@ def _step_line(r: dict[str, Any]) -> str:
 @click.option("--seed", type=int, default=0, show_default=True, help="Twin's seed.")
 @click.option("--stable-timeout", type=click.FloatRange(min=0), default=5.0, show_default=True,
               help="Seconds each reading waits for a stable value before taking an unstable one.")
+@click.option("--tolerance-mg", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="The dose is done once a stable reading is within this of the target (default: the balance's "
+                   "readability × 5); no motion is commanded then, nor above the target.")
 @click.option("--log", "log_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Step log written as it goes: JSON Lines, or CSV for a .csv name.")
 @JSON_OPTION
 def deploy_command(policy_file, balance_spec, baud, parity, robot_spec, target_mg, steps, preset, depth, width,
-                   spikes, material, parameter_set, friction, load_mg, fidelity, seed, stable_timeout, log_file,
-                   as_json) -> int:
+                   spikes, material, parameter_set, friction, load_mg, fidelity, seed, stable_timeout, tolerance_mg,
+                   log_file, as_json) -> int:
     """Dispense one dose in the closed loop: balance → policy → robot, logging every step."""
     from powder_codesign.deploy.loop import DoseAborted, dispense
     from powder_codesign.deploy.onnx_policy import OnnxPolicy
@@ -124,8 +127,8 @@ def deploy_command(policy_file, balance_spec, baud, parity, robot_spec, target_m
     params, powder = _powder(material, parameter_set, friction, card.task.get("materials") or [])
     fidelity = fidelity or card.task.get("fidelity") or "low"
     load = load_mg if load_mg is not None else sum(card.task.get("load_mg", [40.0, 60.0])) / 2
-    n_particles = max(1, round(load * design.capacity() / ToolDesign().capacity()
-                               / fidelity_config(fidelity).particle_mass_mg))
+    tool_load_mg = load * design.capacity() / ToolDesign().capacity()
+    n_particles = max(1, round(tool_load_mg / fidelity_config(fidelity).particle_mass_mg))
     with contextlib.ExitStack() as stack:
         if config is not None:  # open a real balance first: a wrong port is a bad argument
             try:
@@ -160,7 +163,7 @@ def deploy_command(policy_file, balance_spec, baud, parity, robot_spec, target_m
 
         try:
             result = dispense(policy, balance, robot, target_mg, steps, log_file, stable_timeout_s=stable_timeout,
-                              on_step=show)
+                              on_step=show, tolerance_mg=tolerance_mg, max_jump_mg=tool_load_mg)
         except DoseAborted as exc:
             if as_json:
                 emit(exc.to_dict() | {"target_mg": target_mg}, True, str)
@@ -172,6 +175,7 @@ def deploy_command(policy_file, balance_spec, baud, parity, robot_spec, target_m
                                            "dispensed_mg": robot.dispensed_mg, "spilled_mg": robot.spilled_mg}}
     emit(summary, as_json, lambda s: (f"final {s['final_mg']:.2f} mg{'' if s['final_stable'] else ' (unstable)'}"
                                       f", target {s['target_mg']:g} mg, error {s['error_mg']:.2f} mg"
+                                      f" ({s['end_reason']})"
                                       + (f"; log {s['log']}" if s["log"] else "")))
     return 0
 

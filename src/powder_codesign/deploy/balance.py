@@ -53,6 +53,11 @@ class BalanceDeviceError(BalanceError):
         self.code = code
 
 
+class ImplausibleReading(BalanceError):
+    """A reading the dose cannot have produced: negative beyond the noise, or a jump larger than the tool's
+    load (something other than the powder is on the pan, or the balance is faulty)."""
+
+
 class BalanceDisconnected(BalanceError):
     """The port cannot be opened, went away, or the connection was closed."""
 

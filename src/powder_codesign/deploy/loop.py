@@ -3,7 +3,12 @@
 ``dispense()`` tares, then for each step waits (bounded) for a stable reading, forms the observation, asks
 the policy, commands the robot (incline, then shake) and appends the step to the log file at once (flushed
 and synced, so a crash keeps the steps so far). It ends with a final reading and the error |target − final|.
-A balance or robot error stops the loop with ``DoseAborted``, which carries the steps done; the log is kept.
+
+A dose stops when it is done (SPEC §7): no motion is commanded once a stable reading is within the
+tolerance of the target (``end_reason`` ``"done"``) or above it (``"overdosed"`` beyond the tolerance);
+otherwise it ends after its steps (``"steps exhausted"``). A balance or robot error, or an implausible
+reading (negative beyond the tolerance, a jump larger than the tool's load), stops the loop with
+``DoseAborted`` (``"aborted"``), which carries the steps done; the log is kept.
 """
 
 from __future__ import annotations
@@ -19,11 +24,16 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Protocol
 
-from powder_codesign.deploy.balance import Balance, BalanceError, Reading
+from powder_codesign.deploy.balance import Balance, BalanceError, ImplausibleReading, Reading
 from powder_codesign.deploy.onnx_policy import PolicyStep
 from powder_codesign.deploy.robot import Robot, RobotError
 
 LOG_FORMATS = ("jsonl", "csv")
+END_REASONS = ("done", "overdosed", "aborted", "steps exhausted")
+#: Readability assumed when the balance's display step cannot be read from its lines (mg).
+DEFAULT_READABILITY_MG = 0.01
+#: The default tolerance of a dose is this many times the balance's readability.
+TOLERANCE_STEPS = 5
 
 
 class DosePolicy(Protocol):
@@ -55,7 +65,8 @@ class StepRecord:
 
 @dataclass(frozen=True)
 class DoseResult:
-    """A finished dose: the final reading and its error, every step, and where the log is."""
+    """A finished dose: the final reading and its error, every step, where the log is, and why it ended
+    (``done``, ``overdosed`` or ``steps exhausted``) within which tolerance."""
 
     target_mg: float
     final_mg: float
@@ -64,6 +75,8 @@ class DoseResult:
     steps: tuple[StepRecord, ...]
     log: str | None
     duration_s: float
+    end_reason: str = "steps exhausted"
+    tolerance_mg: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
@@ -85,7 +98,7 @@ class DoseAborted(Exception):
         self.cause = cause
 
     def to_dict(self) -> dict[str, Any]:
-        return {"error": str(self), "failed_step": self.failed_step, "log": self.log,
+        return {"error": str(self), "end_reason": "aborted", "failed_step": self.failed_step, "log": self.log,
                 "steps": [asdict(s) for s in self.steps]}
 
 
@@ -151,9 +164,36 @@ def _number(name: str, value: Any, low: float = -math.inf) -> float:
     return float(value)
 
 
+def readability_mg(reading: Reading) -> float | None:
+    """The display step of a stable SBI *reading* in mg, or ``None`` when its line does not show it."""
+    from powder_codesign.deploy import sbi
+
+    if not reading.stable or not reading.raw.strip():
+        return None
+    try:
+        return sbi.step_mg(reading)
+    except (ValueError, IndexError, ArithmeticError):
+        return None
+
+
+def _check_plausible(reading: Reading, previous_mg: float | None, tolerance_mg: float,
+                     max_jump_mg: float | None) -> None:
+    """A reading that the dose cannot have produced is an ``ImplausibleReading``."""
+    mass = reading.mass_mg
+    if not math.isfinite(mass):
+        raise ImplausibleReading(f"reading {mass!r} mg is not a number")
+    if mass < -tolerance_mg:
+        raise ImplausibleReading(f"reading {mass:g} mg is negative beyond the tolerance {tolerance_mg:g} mg "
+                                 f"(the tare was lost or the pan was touched)")
+    if max_jump_mg is not None and previous_mg is not None and abs(mass - previous_mg) > max_jump_mg:
+        raise ImplausibleReading(f"reading jumped from {previous_mg:g} mg to {mass:g} mg, more than the tool's "
+                                 f"load of {max_jump_mg:g} mg (something else is on the pan)")
+
+
 def dispense(policy: DosePolicy, balance: Balance, robot: Robot, target_mg: float, steps: int = 10,
              log: str | Path | None = None, *, stable_timeout_s: float = 5.0, poll_s: float = 0.05, tare: bool = True,
-             on_step: Callable[[StepRecord], None] | None = None) -> DoseResult:
+             on_step: Callable[[StepRecord], None] | None = None, tolerance_mg: float | None = None,
+             max_jump_mg: float | None = None) -> DoseResult:
     """Dispense one dose of *target_mg* in *steps* steps.
 
     :param policy: an ``OnnxPolicy`` (or anything with its ``step``).
@@ -162,7 +202,12 @@ def dispense(policy: DosePolicy, balance: Balance, robot: Robot, target_mg: floa
     :param log: the step log (``.csv`` for CSV, otherwise JSON Lines); ``None``: no file.
     :param stable_timeout_s: how long each reading waits for a stable value before it takes an unstable one.
     :param on_step: called with each step's record after it is logged (e.g. to print it).
-    :raises DoseAborted: a balance or robot error stopped the loop (the log keeps the steps done).
+    :param tolerance_mg: the dose is done when a stable reading is within this of the target (default: the
+        balance's readability, read from its first stable reading, × 5; 0.01 mg × 5 if it does not show it).
+    :param max_jump_mg: the tool's load: a reading that changes by more than this from the one before (or
+        from zero after the tare) is implausible and aborts the dose (default: no such check).
+    :raises DoseAborted: a balance or robot error, or an implausible reading, stopped the loop (the log keeps
+        the steps done).
     """
     target = _number("target_mg", target_mg, 0.0)
     if target <= 0:
@@ -171,16 +216,36 @@ def dispense(policy: DosePolicy, balance: Balance, robot: Robot, target_mg: floa
         raise ValueError(f"steps: {steps!r} must be an integer ≥ 1")
     _number("stable_timeout_s", stable_timeout_s, 0.0)
     _number("poll_s", poll_s, 0.0)
+    if tolerance_mg is not None and not _number("tolerance_mg", tolerance_mg, 0.0) > 0:
+        raise ValueError(f"tolerance_mg: {tolerance_mg!r} must be positive")
+    if max_jump_mg is not None and not _number("max_jump_mg", max_jump_mg, 0.0) > 0:
+        raise ValueError(f"max_jump_mg: {max_jump_mg!r} must be positive")
     step_log = StepLog(log) if log is not None else None
     log_name = str(step_log.path) if step_log is not None else None
     records: list[StepRecord] = []
     started = time.monotonic()
     current = 0
+    tolerance, end_reason, final = tolerance_mg, "steps exhausted", None
+    previous: float | None = 0.0 if tare else None  # without a tare the first reading is not a jump from 0
+
+    def settled() -> Reading:
+        nonlocal tolerance, previous
+        reading = read_settled(balance, stable_timeout_s, poll_s)
+        if tolerance is None and reading.stable:
+            tolerance = TOLERANCE_STEPS * (readability_mg(reading) or DEFAULT_READABILITY_MG)
+        _check_plausible(reading, previous, tolerance or TOLERANCE_STEPS * DEFAULT_READABILITY_MG, max_jump_mg)
+        previous = reading.mass_mg
+        return reading
+
     try:
         if tare:
             balance.tare()
         for current in range(1, steps + 1):
-            reading = read_settled(balance, stable_timeout_s, poll_s)
+            reading = settled()
+            if reading.stable and reading.mass_mg >= target - tolerance:  # type: ignore[operator]
+                end_reason = "done" if reading.mass_mg <= target + tolerance else "overdosed"  # type: ignore[operator]
+                final = reading  # no motion once the dose is done (or over)
+                break
             now = datetime.now(timezone.utc).isoformat(timespec="milliseconds")
             pitch = robot.pitch_deg
             decision = policy.step(reading.mass_mg, target, pitch)
@@ -197,8 +262,13 @@ def dispense(policy: DosePolicy, balance: Balance, robot: Robot, target_mg: floa
                 step_log.write(record)
             if on_step is not None:
                 on_step(record)
-        current = steps + 1
-        final = read_settled(balance, stable_timeout_s, poll_s)
+        if final is None:
+            current = steps + 1
+            final = settled()
+            if final.stable and final.mass_mg > target + tolerance:  # type: ignore[operator]
+                end_reason = "overdosed"
+            elif final.stable and abs(final.mass_mg - target) <= tolerance:  # type: ignore[operator]
+                end_reason = "done"
     except (BalanceError, RobotError) as exc:
         where = {0: "the tare", steps + 1: "the final reading"}.get(current, f"step {current} of {steps}")
         source = "balance" if isinstance(exc, BalanceError) else "robot"
@@ -210,4 +280,4 @@ def dispense(policy: DosePolicy, balance: Balance, robot: Robot, target_mg: floa
             step_log.close()
     return DoseResult(target_mg=target, final_mg=final.mass_mg, final_stable=final.stable,
                       error_mg=abs(target - final.mass_mg), steps=tuple(records), log=log_name,
-                      duration_s=time.monotonic() - started)
+                      duration_s=time.monotonic() - started, end_reason=end_reason, tolerance_mg=tolerance)
