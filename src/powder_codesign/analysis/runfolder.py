@@ -6,7 +6,6 @@ and :attr:`RunData.partial` lists why the picture is incomplete.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,7 @@ from powder_codesign.search.config import SearchConfig
 from powder_codesign.search.grid import grid_fidelities
 from powder_codesign.search.registry import ProgressPoint, Registry, TrialRecord
 from powder_codesign.search.run import RUN_FILE
+from powder_codesign.utils.io import read_json
 
 JOBS = ("grid", "search")
 SUMMARY_FILES = {"search": "summary.json", "grid": "results.json"}
@@ -86,13 +86,6 @@ class RunData:
         return [point for _, point in self.registry.progress()]
 
 
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"{path}: not readable as JSON ({exc})") from None
-
-
 def load_run(run_dir: str | Path, name: str = "run_dir") -> RunData:
     """Read the run in *run_dir* (a grid or search run folder); nothing in it is changed.
 
@@ -104,7 +97,7 @@ def load_run(run_dir: str | Path, name: str = "run_dir") -> RunData:
     if not (path / RUN_FILE).exists():
         raise ValueError(f"{name}: {str(path)!r} is not a run folder (it has no {RUN_FILE}); give a folder made "
                          f"by 'powder-codesign grid' or 'powder-codesign search'")
-    saved = _read_json(path / RUN_FILE)
+    saved = read_json(path / RUN_FILE)
     job = saved.get("job") if isinstance(saved, dict) else None
     if job not in JOBS:
         raise ValueError(f"{path / RUN_FILE}: job {job!r} is not one of {', '.join(JOBS)}")
@@ -117,7 +110,7 @@ def load_run(run_dir: str | Path, name: str = "run_dir") -> RunData:
         partial.append(f"{Registry.FILENAME} ends in a torn line ({registry.torn_bytes} bytes, ignored): the run "
                        f"was interrupted while writing a record")
     summary_path = path / SUMMARY_FILES[job]
-    summary = _read_json(summary_path) if summary_path.exists() else None
+    summary = read_json(summary_path) if summary_path.exists() else None
     records = list(registry)
     if summary is None:
         partial.append(f"no {summary_path.name}: the run is in progress or was interrupted")

@@ -72,6 +72,11 @@ def resolve_design(preset: str | None, depth: float | None, width: float | None,
     return ToolDesign(1.0 if depth is None else depth, 1.0 if width is None else width, levels)
 
 
+def one_line(text: str) -> str:
+    """*text* on one line (an error message is one line on stderr)."""
+    return " ".join(text.split())
+
+
 def run_cli(group: click.Group, argv: list[str] | None = None) -> int:
     """Run *group*; bad arguments and invalid values become one line on stderr and exit code 2."""
     try:
@@ -84,7 +89,11 @@ def run_cli(group: click.Group, argv: list[str] | None = None) -> int:
     except click.ClickException as exc:
         click.echo(f"powder-codesign: error: {exc.format_message()}", err=True)
         return 2
-    except ValueError as exc:
-        click.echo(f"powder-codesign: error: {exc}", err=True)
+    except ValueError as exc:  # CheckpointError is one too
+        click.echo(f"powder-codesign: error: {one_line(str(exc))}", err=True)
+        return 2
+    except OSError as exc:  # an unwritable output, a missing input: the file and the reason, no traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        click.echo(f"powder-codesign: error: {where}{one_line(exc.strerror or str(exc))}", err=True)
         return 2
     return result if isinstance(result, int) else 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -100,8 +101,9 @@ def export(
     as_json: bool,
 ) -> None:
     """Write the printable STL, a PNG render (top, side, three-quarter) and the design as JSON."""
-    if layer_height < 0:
-        raise click.BadParameter(f"{layer_height} must be ≥ 0 mm", param_hint="--layer-height")
+    if not 0 <= layer_height < math.inf:  # NaN would round every spike away while the JSON keeps them
+        raise click.BadParameter(f"{layer_height} is not allowed; give a finite height ≥ 0 mm (0: exact)",
+                                 param_hint="--layer-height")
     chosen = resolve_design(preset, depth, width, spikes)
     emit(export_design(chosen, out, layer_height or None, name=preset), as_json, _human)
 

@@ -9,6 +9,7 @@ import click
 import numpy as np
 
 from powder_codesign.cli.common import JSON_OPTION, emit, progress
+from powder_codesign.utils.io import writable_folder
 
 PATH_OPTION = click.option(
     "--path",
@@ -142,6 +143,7 @@ def calibrate(targets: tuple[str, ...], budget: int, k: int, seed: int, path: Pa
     chosen = parse_targets(list(targets))
     file = _library_file(path)
     config = read_library(file)[0] if file.exists() else fidelity_config("low")
+    writable_folder(file.parent, "--path")
     notes = {name: f"user powder, measured AoR {aor:g}°" for name, aor in chosen.items() if name not in SHIPPED}
     progress(f"calibrating {', '.join(chosen)} into {file} (budget {budget}, k {k}) …")
     build_library(chosen, file, k=k, budget=budget, seed=seed, config=config, merge=True, notes=notes)

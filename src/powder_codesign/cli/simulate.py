@@ -13,7 +13,7 @@ import click
 from powder_codesign.cli.common import JSON_OPTION, design_options, emit, progress, resolve_design
 from powder_codesign.sim.materials import ParticleParams, get_material, load_library
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS, parse_actions, rollout, summary
-from powder_codesign.utils.io import atomic_write_json
+from powder_codesign.utils.io import atomic_write_json, writable_folder
 
 DYNAMIC_RATIO = 0.8  # dynamic / static friction of --friction (as the defaults' 0.5 / 0.6, rounded)
 DEFAULT_MATERIAL = "sand"
@@ -100,6 +100,7 @@ def simulate(preset: str | None, depth: float | None, width: float | None, spike
     if fps <= 0:
         raise click.BadParameter(f"{fps} must be > 0", param_hint="--fps")
     params, name = particle_params(material, parameter_set, friction, cohesion, library)
+    writable_folder(out, "--out")
     progress(f"simulating {design.key} with {name or 'explicit parameters'}, {fidelity} fidelity, "
              f"{len(steps)} steps")
     clock = time.perf_counter()

@@ -12,7 +12,7 @@ import click
 from powder_codesign.cli.common import JSON_OPTION, design_options, emit, progress, resolve_design
 from powder_codesign.train import SACSettings, ScriptedController, TrainingRun, evaluate
 from powder_codesign.utils.config import from_mapping
-from powder_codesign.utils.io import atomic_write_json, atomic_write_text
+from powder_codesign.utils.io import atomic_write_json, atomic_write_text, writable_folder
 
 FIDELITY = click.Choice(["low", "high"])
 
@@ -100,6 +100,7 @@ def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, w
     donor = None
     if warm_start is not None:
         donor = _run_from_folder(warm_start)
+    writable_folder(run.folder, "--out")
     state = run.train(episodes, warm_start=donor)
     state["folder"] = str(run.folder)
     emit(state, as_json, lambda s: f"{s['key']} seed {s['seed']}: {s['episodes']} episodes, "
@@ -108,14 +109,7 @@ def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, w
 
 def _run_from_folder(folder: Path) -> TrainingRun:
     """The TrainingRun stored in *folder* (``<root>/<key>/seed-<n>``)."""
-    from powder_codesign.morphology import ToolDesign
-    from powder_codesign.train import checkpoint
-
-    state = checkpoint.read(folder)
-    if state is None:
-        raise click.BadParameter(f"{folder} holds no training checkpoint", param_hint="--run/--warm-start")
-    return TrainingRun(folder.parent.parent, ToolDesign.from_dict(state["design"]), state["seed"],
-                       fidelity=state["fidelity"], env_kwargs=state.get("env_kwargs"))
+    return TrainingRun.from_folder(folder, "--run/--warm-start")
 
 
 @click.command("evaluate")
@@ -137,10 +131,15 @@ def evaluate_command(run_folder, baseline, preset, depth, width, spikes, fidelit
     if (run_folder is None) == (not baseline):
         raise click.UsageError("give exactly one of --run FOLDER or --baseline")
     if run_folder is not None:
+        if any(v is not None for v in (preset, depth, width, spikes)):
+            raise click.UsageError("--run evaluates the run's own design; --preset/--depth/--width/--spikes "
+                                   "apply to --baseline only")
         run = _run_from_folder(run_folder)
         design, controller, label = run.design, run.controller(), str(run_folder)
     else:
         design, controller, label = resolve_design(preset, depth, width, spikes), ScriptedController(), "baseline"
+    if out is not None:
+        writable_folder(out, "--out")
     progress(f"evaluating {label} on {design.key} ({fidelity} fidelity)")
     result = evaluate(controller, design, fidelity, episodes_per_material=episodes_per_material, seed=seed,
                       **_env_kwargs(materials, target_mg, load_mg))

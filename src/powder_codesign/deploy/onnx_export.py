@@ -32,22 +32,9 @@ MAX_OPSET = 20
 
 def load_run(folder: str | Path):
     """The ``TrainingRun`` whose checkpoint is in *folder* (``<root>/<design key>/seed-<n>``)."""
-    from powder_codesign.morphology import ToolDesign
-    from powder_codesign.train import CheckpointError, TrainingRun, checkpoint
+    from powder_codesign.train import TrainingRun
 
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise ValueError(f"run: {folder} is not a folder")
-    try:
-        state = checkpoint.read(folder)
-    except CheckpointError as exc:
-        raise ValueError(f"run: {exc}") from None
-    if state is None:
-        raise ValueError(f"run: {folder} holds no training checkpoint (checkpoint.json)")
-    run = TrainingRun(folder.parent.parent, ToolDesign.from_dict(state["design"]), state["seed"],
-                      fidelity=state["fidelity"], env_kwargs=state.get("env_kwargs"))
-    run.folder = folder  # the folder it is in, even if it was moved or renamed
-    return run
+    return TrainingRun.from_folder(folder)
 
 
 def _actor_module(policy: Any, low: np.ndarray, high: np.ndarray):

@@ -132,8 +132,8 @@ def build_mesh(
         raise ValueError(f"resolution: {resolution!r} must be a positive length in mm")
     heights = design.spike_heights()
     if layer_height is not None:
-        if layer_height <= 0:
-            raise ValueError(f"layer_height: {layer_height!r} must be positive (mm) or None")
+        if not 0 < layer_height < np.inf:  # NaN would round every spike away
+            raise ValueError(f"layer_height: {layer_height!r} must be a positive finite height (mm) or None")
         heights = np.where(heights > 0, np.maximum(np.round(heights / layer_height), 1) * layer_height, 0.0)
     geom = ToolGeometry(design, heights=heights)
     phis = _rim_phis(geom, resolution)

@@ -123,6 +123,8 @@ class SearchConfig:
             raise ValueError(f"target_mg: {self.target_mg!r} must be a positive number of mg")
         if self.materials is not None and not self.materials:
             raise ValueError("materials: an empty list; give at least one material name or leave it out")
+        if self.materials is not None:
+            _check_materials(self.materials)
 
     # ------------------------------------------------------------------------------ derived
     @property
@@ -212,6 +214,17 @@ def read_file(path: str | Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping of settings, got {type(data).__name__}")
     return data
+
+
+def _check_materials(materials: tuple[Any, ...]) -> None:
+    """Every material must be in the library: otherwise every trial would crash and the search spend its
+    budget on nothing."""
+    from powder_codesign.sim.materials import load_library
+
+    library = load_library()
+    unknown = [m for m in materials if not isinstance(m, str) or m not in library]
+    if unknown:
+        raise ValueError(f"materials: {unknown!r} not in the material library; allowed are {', '.join(library)}")
 
 
 def _check_int(name: str, value: Any, minimum: int) -> None:

@@ -1,7 +1,9 @@
 """Policy registry and history of a run (SPEC §5.3, §5.4), persisted as append-only JSONL.
 
 Each finished trial is one line of ``<run>/trials.jsonl``, written with a single ``write`` and ``fsync``;
-a line torn by a crash (the last one, without its newline) is ignored and cut off when the run resumes.
+a line torn by a crash (the last one, without its newline) is ignored and cut off when the run resumes; a
+line that repeats an earlier record exactly is counted once (and dropped on resume); any other line out of
+sequence is an error naming it.
 A trial that was running when the process died has no line: it is retried, resuming its checkpoint.
 A record also says when its trial was asked and told (``ask``, ``told_after``): the order of events a
 resumed search replays (:mod:`powder_codesign.search.driver`).
@@ -17,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from powder_codesign.morphology import ToolDesign
+from powder_codesign.utils.io import atomic_write_bytes
 
 KINDS = ("trial", "grid", "warmstart")
 STATUSES = ("ok", "crashed")
@@ -121,6 +124,7 @@ class Registry:
         self.persistent = records is None
         self.records: list[TrialRecord] = [] if records is None else list(records)
         self.torn_bytes = 0  # bytes of a torn last line that were ignored
+        self.duplicates = 0  # lines that repeat a record already read (ignored)
         if self.persistent:
             self._load(repair)
 
@@ -128,19 +132,26 @@ class Registry:
         if not self.path.exists():
             return
         data = self.path.read_bytes()
-        good = 0
-        for line in data.splitlines(keepends=True):
+        good, kept = 0, bytearray()
+        for number, line in enumerate(data.splitlines(keepends=True), start=1):
             if not line.endswith(b"\n"):
                 break  # a torn last line
-            try:
-                self.records.append(TrialRecord(**json.loads(line)))
-            except (json.JSONDecodeError, TypeError, ValueError) as exc:
-                raise ValueError(f"{self.path}: line {len(self.records) + 1} is not a trial record ({exc})") from None
             good += len(line)
+            try:
+                record = TrialRecord(**json.loads(line))
+            except (json.JSONDecodeError, UnicodeDecodeError, TypeError, ValueError) as exc:
+                raise ValueError(f"{self.path}: line {number} is not a trial record ({exc})") from None
+            if record.index < len(self.records) and self.records[record.index] == record:
+                self.duplicates += 1  # the same record written twice: counted once
+                continue
+            if record.index != len(self.records):
+                raise ValueError(f"{self.path}: line {number} holds trial index {record.index}, but the next "
+                                 f"index is {len(self.records)}; the history is damaged")
+            self.records.append(record)
+            kept += line
         self.torn_bytes = len(data) - good
-        if repair and good < len(data):
-            with open(self.path, "r+b") as fh:
-                fh.truncate(good)
+        if repair and (self.torn_bytes or self.duplicates):
+            atomic_write_bytes(self.path, bytes(kept))
 
     # ------------------------------------------------------------------------------ writing
     def next_index(self) -> int:

@@ -7,7 +7,7 @@ from typing import Any
 
 from powder_codesign import __version__
 from powder_codesign.search.config import SearchConfig
-from powder_codesign.utils.io import atomic_write_json
+from powder_codesign.utils.io import atomic_write_json, read_json
 
 RUN_FILE = "run.json"
 
@@ -21,9 +21,9 @@ def prepare_run(out: Path, config: SearchConfig, job: str, resume: bool, extra: 
     path = out / RUN_FILE
     extra = extra or {}
     if path.exists():
-        import json
-
-        saved = json.loads(path.read_text())
+        saved = read_json(path, "a run file")
+        if not isinstance(saved, dict) or not isinstance(saved.get("config"), dict):
+            raise ValueError(f"{path}: not a run file (no 'config' mapping); restore it or choose another --out")
         if not resume:
             raise ValueError(f"out: {str(out)!r} already holds a {saved.get('job')} run; pass --resume to continue "
                              f"it or choose another --out")

@@ -28,7 +28,6 @@ subset, merged into the file), ``--check`` to re-measure every set.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -258,9 +257,16 @@ def _library(config: SimConfig, materials: list[Material]) -> dict[str, Any]:
 
 def read_library(path: str | Path) -> tuple[SimConfig, list[Material]]:
     """The solver settings and materials of the library file at *path*."""
-    data = json.loads(Path(path).read_text())
-    config = SimConfig(**data["settings"]) if data.get("settings") else fidelity_config("low")
-    return config, [Material.from_dict(m) for m in data["materials"]]
+    from powder_codesign.sim.materials import library_materials
+    from powder_codesign.utils.io import read_json
+
+    data = read_json(path, "a material library")
+    materials = library_materials(Path(path), data)
+    try:
+        config = SimConfig(**data["settings"]) if data.get("settings") else fidelity_config("low")
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: its solver settings are malformed ({exc})") from None
+    return config, materials
 
 
 def _merged(old: list[Material], new: list[Material]) -> list[Material]:

@@ -3,7 +3,6 @@ calibrated library (SPEC §2.1)."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -120,8 +119,21 @@ def load_library(path: str | Path | None = None) -> dict[str, Material]:
     if file is None or not file.exists():
         raise FileNotFoundError(f"material library {file or LIBRARY_FILE} not found; run "
                                 "'powder-codesign materials calibrate' to create it")
-    data = json.loads(file.read_text())
-    return {m["name"]: Material.from_dict(m) for m in data["materials"]}
+    return {m.name: m for m in library_materials(file)}
+
+
+def library_materials(file: Path, data: Any = None) -> list[Material]:
+    """The materials of the library file *file* (its parsed JSON *data*, if read already); a file that is
+    not a library is a ``ValueError`` naming it."""
+    from powder_codesign.utils.io import read_json
+
+    data = read_json(file, "a material library") if data is None else data
+    if not isinstance(data, dict) or not isinstance(data.get("materials"), list):
+        raise ValueError(f"{file}: not a material library (a JSON object with a 'materials' list is required)")
+    try:
+        return [Material.from_dict(m) for m in data["materials"]]
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise ValueError(f"{file}: a material of the library is malformed ({type(exc).__name__}: {exc})") from None
 
 
 def get_material(name: str, library: dict[str, Material] | None = None) -> Material:

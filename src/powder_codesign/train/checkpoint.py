@@ -15,8 +15,9 @@ from powder_codesign.utils.io import atomic_write_json
 MANIFEST = "checkpoint.json"
 
 
-class CheckpointError(RuntimeError):
-    """A checkpoint is missing a file, or a file does not match the manifest."""
+class CheckpointError(RuntimeError, ValueError):
+    """A checkpoint is missing a file, or a file does not match the manifest. It is also a ``ValueError``:
+    the folder given is not a usable checkpoint (the CLI reports it in one line, exit code 2)."""
 
 
 def sha256(path: Path) -> str:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -63,24 +64,42 @@ class SACSettings:
     torch_threads: int = 1
 
     def __post_init__(self) -> None:
-        if not self.net_arch or any(int(n) < 1 for n in self.net_arch):
-            raise ValueError(f"net_arch: {self.net_arch!r} must be positive layer widths")
-        for name in ("learning_rate", "batch_size", "gradient_steps", "torch_threads"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: {getattr(self, name)!r} must be positive")
+        if isinstance(self.net_arch, (str, bytes)) or not isinstance(self.net_arch, (list, tuple)) \
+                or not self.net_arch or not all(_is_int(n) and n >= 1 for n in self.net_arch):
+            raise ValueError(f"net_arch: {self.net_arch!r} must be positive integer layer widths, e.g. (256, 256)")
+        object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        for name in ("batch_size", "gradient_steps", "torch_threads", "learning_starts_episodes"):
+            value, low = getattr(self, name), 0 if name == "learning_starts_episodes" else 1
+            if not (_is_int(value) and value >= low):
+                raise ValueError(f"{name}: {value!r} must be an integer ≥ {low}")
+        for name, low, high in (("learning_rate", 0.0, math.inf), ("gamma", 0.0, 1.0), ("tau", 0.0, 1.0)):
+            value = getattr(self, name)
+            if not (_is_number(value) and low < value <= high and math.isfinite(value)):
+                raise ValueError(f"{name}: {value!r} must be a number in ({low:g}, {high:g}]")
         if isinstance(self.ent_coef, str):
             head, _, start = self.ent_coef.partition("_")
             if head != "auto" or (start and not _is_positive_number(start)):
                 raise ValueError(f"ent_coef: {self.ent_coef!r} must be a positive number, 'auto' or 'auto_<start>'")
-        elif not self.ent_coef > 0:
+        elif not (_is_number(self.ent_coef) and 0 < self.ent_coef < math.inf):
             raise ValueError(f"ent_coef: {self.ent_coef!r} must be a positive number, 'auto' or 'auto_<start>'")
-        if isinstance(self.target_entropy, str) and self.target_entropy != "auto":
-            raise ValueError(f"target_entropy: {self.target_entropy!r} must be a number or 'auto'")
+        if isinstance(self.target_entropy, str):
+            if self.target_entropy != "auto":
+                raise ValueError(f"target_entropy: {self.target_entropy!r} must be a finite number or 'auto'")
+        elif not (_is_number(self.target_entropy) and math.isfinite(self.target_entropy)):
+            raise ValueError(f"target_entropy: {self.target_entropy!r} must be a finite number or 'auto'")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
 
 def _is_positive_number(text: str) -> bool:
     try:
-        return float(text) > 0
+        return 0 < float(text) < math.inf
     except ValueError:
         return False
 
@@ -144,6 +163,33 @@ class TrainingRun:
         if checkpoint_every < 1:
             raise ValueError(f"checkpoint_every: {checkpoint_every} must be ≥ 1")
         self.checkpoint_every = checkpoint_every
+
+    @classmethod
+    def from_folder(cls, folder: str | Path, name: str = "run") -> TrainingRun:
+        """The run whose checkpoint is in *folder* (``<root>/<design key>/seed-<n>``, even if moved or renamed).
+
+        :param name: what the folder is called in error messages (``ValueError`` for a folder that holds no
+            readable checkpoint)."""
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise ValueError(f"{name}: {str(folder)!r} is not a folder; give a training run folder "
+                             f"(<root>/<design key>/seed-<n>)")
+        try:
+            state = checkpoint.read(folder)
+        except CheckpointError as exc:
+            raise ValueError(f"{name}: {exc}") from None
+        if state is None:
+            raise ValueError(f"{name}: {folder} holds no training checkpoint ({checkpoint.MANIFEST})")
+        try:
+            run = cls(folder.parent.parent, ToolDesign.from_dict(state["design"]), state["seed"],
+                      fidelity=state["fidelity"], env_kwargs=state.get("env_kwargs"),
+                      settings=SACSettings(**{k: tuple(v) if k == "net_arch" else v
+                                              for k, v in state.get("settings", {}).items()}))
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise ValueError(f"{name}: {folder / checkpoint.MANIFEST} does not describe a training run "
+                             f"({type(exc).__name__}: {exc})") from None
+        run.folder = folder
+        return run
 
     # ------------------------------------------------------------------------------ state
     def state(self) -> dict[str, Any] | None:

@@ -38,5 +38,29 @@ def atomic_write_text(path: Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def writable_folder(path: str | Path, name: str) -> Path:
+    """Create the folder *path* if needed and check that a file can be written in it, before a long job
+    whose results go there; otherwise a ``ValueError`` naming the option *name*."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".write-test.", dir=path)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise ValueError(f"{name}: {str(path)!r} is not a writable folder ({exc.strerror or exc})") from None
+    return path
+
+
+def read_json(path: str | Path, what: str = "JSON") -> Any:
+    """The JSON in *path*; an unreadable or malformed file is a ``ValueError`` that names it."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise ValueError(f"{path}: not readable as {what} ({reason})") from None
+
+
 def atomic_write_json(path: Path, obj: Any) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=True) + "\n")
