@@ -16,6 +16,7 @@ from PIL import Image
 from powder_codesign.analysis import report
 from powder_codesign.search import Registry
 from powder_codesign.search.objective import quiet
+from powder_codesign.train import checkpoint
 
 
 def read_csv(path) -> list[dict[str, str]]:
@@ -83,7 +84,7 @@ def test_the_report_of_a_grid_run_in_both_fidelities(grid_run, tmp_path):
     assert [(c["seed"], c["source"], c["episode"]) for c in curves] == [("0", "tensorboard", "4"),
                                                                         ("1", "tensorboard", "4")]
     best = records[curves[0]["key"]]
-    csv_curve = read_csv(grid_run / best.snapshot / best.key / "seed-0" / "curve.csv")
+    csv_curve = read_csv(checkpoint.file(grid_run / best.snapshot / best.key / "seed-0", "curve.csv"))
     assert float(curves[0]["error_mg"]) == pytest.approx(float(csv_curve[3]["error_mg"]), abs=1e-5)
 
 

@@ -8,6 +8,7 @@ import json
 import pytest
 
 from powder_codesign.search import Registry
+from powder_codesign.train import checkpoint
 from tests.analysis.handmade import add, search_folder
 from tests.hardening.conftest import TINY, cli_run, one_line_error
 
@@ -87,8 +88,8 @@ def test_evaluate_run_refuses_a_design_option(capsys, trained_run):
 def test_a_corrupt_checkpoint_is_a_one_line_error_everywhere(capsys, run_copy, tmp_path, damage):
     manifest = run_copy / "checkpoint.json"
     if damage == "truncate":
-        data = (run_copy / "model.zip").read_bytes()
-        (run_copy / "model.zip").write_bytes(data[: len(data) // 2])
+        model = checkpoint.file(run_copy, "model.zip")
+        model.write_bytes(model.read_bytes()[: model.stat().st_size // 2])
     elif damage == "garbage-manifest":
         manifest.write_bytes(b"\x00\xffgarbage")
     elif damage == "empty-manifest":

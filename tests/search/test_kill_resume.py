@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import os
 import random
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from powder_codesign.search import Registry
+from tests.killing import kill_at_random_moments
 
 ROOT = Path(__file__).resolve().parents[2]
 SEARCH = """
@@ -52,28 +51,14 @@ def test_sigkill_at_random_moments_then_resume_loses_and_repeats_nothing(tmp_pat
     assert len(reference) > 12 and any(r[4] for r in reference)  # past the initial design, with warm starts
 
     out = tmp_path / "killed"
-    rng = random.Random(0)
-    kills = 0
-    for attempt in range(3 * KILLS):
-        proc = _search(out, str(attempt + 2))
-        # a random moment once this session is under way: after a random number of new records, or of time
-        start = len(_records(out)) if (out / "trials.jsonl").exists() else 0
-        wanted, delay = start + rng.randint(1, 4), rng.uniform(0.0, 0.4)
-        deadline = time.monotonic() + 120
-        while proc.poll() is None and time.monotonic() < deadline:
-            if (out / "trials.jsonl").exists() and len(_records(out)) >= wanted:
-                time.sleep(delay)
-                break
-            time.sleep(0.02)
-        if proc.poll() is not None:  # the search finished before the moment came
-            _finish(proc)
-            break
-        proc.send_signal(signal.SIGKILL)
-        proc.communicate()
-        kills += 1
-        if kills == KILLS:
-            _finish(_search(out, "99"))
-            break
+
+    def records() -> int:
+        return len(_records(out)) if (out / "trials.jsonl").exists() else 0
+
+    kills = kill_at_random_moments(lambda attempt: _search(out, str(attempt + 2)), records, _finish, KILLS,
+                                   random.Random(0))
+    if kills == KILLS:
+        _finish(_search(out, "99"))
     assert kills >= 2
     assert _records(out) == reference  # every trial once, the same results, asks and episodes
     assert sum(r.episodes_spent for r in Registry(out) if r.kind == "trial") == \

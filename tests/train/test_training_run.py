@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 
 import powder_codesign  # noqa: F401
-from powder_codesign.train import CheckpointError, SACSettings, ScriptedController, TrainingRun, evaluate
+from powder_codesign.train import (
+    CheckpointError,
+    SACSettings,
+    ScriptedController,
+    TrainingRun,
+    checkpoint,
+    evaluate,
+    resume,
+)
 
 SMALL = {"load_mg": (6.0, 8.0), "target_mg": 2.0, "materials": ["salt"]}
 TINY_NET = SACSettings(net_arch=(32, 32), batch_size=32, learning_starts_episodes=1)
@@ -33,7 +41,7 @@ def test_resume_to_a_larger_budget_continues_the_same_run(tmp_path):
     state = resumed.train(9, progress=False)
     assert (state["episodes"], state["transitions"], state["timesteps"]) == (9, 90, 90)
     model = resumed.load_model()
-    model.load_replay_buffer(resumed.folder / "replay_buffer.pkl")
+    resume.load_buffer(model.replay_buffer, checkpoint.file(resumed.folder, "replay_buffer.npz"))
     assert model.replay_buffer.size() == 90
     after_9 = _weights(model)
     # six more episodes of small gradient steps moved the networks a little; a new network is far away
@@ -55,7 +63,7 @@ def test_warm_start_copies_the_networks_and_starts_a_fresh_buffer(tmp_path):
 def test_a_corrupt_or_partial_checkpoint_is_detected(tmp_path):
     run = TrainingRun(tmp_path, "standard", seed=0, env_kwargs=SMALL, settings=TINY_NET)
     run.train(1, progress=False)
-    model = run.folder / "model.zip"
+    model = checkpoint.file(run.folder, "model.zip")
     original = model.read_bytes()
     data = bytearray(original)
     data[len(data) // 2] ^= 0xFF
@@ -64,7 +72,7 @@ def test_a_corrupt_or_partial_checkpoint_is_detected(tmp_path):
         run.train(2, progress=False)
     model.write_bytes(original)
     assert run.state()["episodes"] == 1
-    (run.folder / "replay_buffer.pkl").unlink()
+    checkpoint.file(run.folder, "replay_buffer.npz").unlink()
     with pytest.raises(CheckpointError, match="missing"):
         run.state()
 

@@ -65,6 +65,16 @@ def read_tensorboard(folder: Path) -> tuple[tuple[float, ...], tuple[float, ...]
     return tuple(x for x, _ in ordered), tuple(y for _, y in ordered)
 
 
+def _curve_file(folder: Path) -> Path:
+    """The ``curve.csv`` of the run checkpointed in *folder* (where its manifest points)."""
+    from powder_codesign.train import CheckpointError, checkpoint
+
+    try:
+        return checkpoint.file(folder, "curve.csv")
+    except CheckpointError:
+        return folder / "curve.csv"
+
+
 def read_curve_csv(path: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """(episodes, errors) of a training run's ``curve.csv``."""
     if not path.exists():
@@ -85,7 +95,7 @@ def learning_curves(run: RunData, record: TrialRecord) -> list[LearningCurve]:
         x, y = read_tensorboard(folder / "tb")
         source = "tensorboard"
         if not x:
-            x, y = read_curve_csv(folder / "curve.csv")
+            x, y = read_curve_csv(_curve_file(folder))
             source = "curve.csv"
         if x:
             curves.append(LearningCurve(record.key, seed, folder, x, y, source))

@@ -13,7 +13,7 @@ from typing import Any
 from powder_codesign.search.config import SearchConfig
 from powder_codesign.search.grid import grid_fidelities
 from powder_codesign.search.registry import ProgressPoint, Registry, TrialRecord
-from powder_codesign.search.run import RUN_FILE
+from powder_codesign.search.run import RUN_FILE, policy_path
 from powder_codesign.utils.io import read_json
 
 JOBS = ("grid", "search")
@@ -72,9 +72,9 @@ class RunData:
         return f"{self.path.name} ({'similarity BOHB' if self.config.use_similarity else 'BOHB'})"
 
     def resolve(self, path: str) -> Path:
-        """A path a record holds (relative to the run, or absolute)."""
-        p = Path(path)
-        return p if p.is_absolute() else self.path / p
+        """A path a record holds (relative to the run, or absolute), confined to the run folder and its grid
+        (:func:`powder_codesign.search.run.policy_path`)."""
+        return policy_path(self.path, path)
 
     def best(self, n: int) -> list[TrialRecord]:
         """The *n* best designs of the job's own kind at the highest budget they reached (as ``summary.json``)."""

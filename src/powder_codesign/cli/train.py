@@ -82,7 +82,7 @@ def env_options(func):
 @click.option("--fidelity", type=FIDELITY, default="low", show_default=True, help="Training fidelity.")
 @click.option("--warm-start", "warm_start", type=click.Path(exists=True, file_okay=False, path_type=Path),
               default=None, help="Folder of a trained run whose networks start this one.")
-@click.option("--checkpoint-every", type=click.IntRange(min=1), default=50, show_default=True,
+@click.option("--checkpoint-every", type=click.IntRange(min=1), default=5, show_default=True,
               help="Episodes between checkpoints.")
 @click.option("--sac", "sac", multiple=True, metavar="NAME=VALUE",
               help="A SAC setting (repeatable): net_arch, learning_rate, batch_size, gradient_steps, "

@@ -105,6 +105,7 @@ class PowderWeighingEnv(gym.Env):
         super().reset(seed=seed)
         options = options or {}
         rng = self.np_random
+        self.episode_rng_state = rng.bit_generator.state  # what this episode is drawn from (checkpoints keep it)
         name = options.get("material") or self.task.materials[int(rng.integers(len(self.task.materials)))]
         material = self.library.get(name, None)
         if material is None:
@@ -128,6 +129,16 @@ class PowderWeighingEnv(gym.Env):
         self.error = self.target  # Δ_0
         self.last = self.sim.result()
         return self._observation(0.0), self._info(self.last)
+
+    def replay_episode(self, rng_state: dict[str, Any]) -> None:
+        """Set the random stream to *rng_state* (an ``episode_rng_state``), so that the next ``reset()``
+        without a seed draws that episode again: a resumed training run continues the stream it was killed in."""
+        name = rng_state.get("bit_generator") if isinstance(rng_state, dict) else None
+        if name not in ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64"):
+            raise ValueError(f"rng_state: bit generator {name!r} is not one of numpy's")
+        generator = np.random.Generator(getattr(np.random, name)())
+        generator.bit_generator.state = rng_state
+        self.np_random = generator
 
     def step(self, action):
         if self.sim is None:

@@ -20,12 +20,20 @@ from powder_codesign.utils.config import from_mapping
 
 FIDELITIES = ("low", "high")
 PRESET_NAMES = ("demo", "paper")
-# Fields that may change when a run is resumed (they do not change what a trial computes).
-RESUMABLE_FIELDS = frozenset({"total_episodes", "workers"})
+# Fields that may change when a run is resumed (they do not change what a trial computes: a resumed training
+# run continues the same random streams, so the checkpoint interval does not change its episodes).
+RESUMABLE_FIELDS = frozenset({"total_episodes", "workers", "checkpoint_every"})
 
 
-def _tuple(value: Any) -> tuple | None:
-    return None if value is None else tuple(value)
+def _tuple(value: Any, name: str, kind: type | tuple[type, ...]) -> tuple | None:
+    """*value* (a list) as a tuple of *kind* items, ``None`` kept; anything else is a ``ValueError``."""
+    if value is None:
+        return None
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, kind) and not isinstance(v, bool)
+                                                       for v in value):
+        what = "numbers" if kind == (int, float) else "names"
+        raise ValueError(f"{name}: {value!r} must be a list of {what}")
+    return tuple(value)
 
 
 @dataclass(frozen=True)
@@ -78,7 +86,7 @@ class SearchConfig:
     sac: SACSettings = field(default_factory=SACSettings)
     seed: int = 0
     workers: int = 1
-    checkpoint_every: int = 50
+    checkpoint_every: int = 5
     min_trials: int = 8
     retrain_after: int = 8
     challengers: int = 10_000
@@ -89,10 +97,14 @@ class SearchConfig:
     grid_warm_start: bool = True
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "load_mg", _tuple(self.load_mg))
-        object.__setattr__(self, "materials", _tuple(self.materials))
-        object.__setattr__(self, "similarity_weights", tuple(float(w) for w in self.similarity_weights))
-        object.__setattr__(self, "grid_fidelities", tuple(self.grid_fidelities))
+        object.__setattr__(self, "load_mg", _tuple(self.load_mg, "load_mg", (int, float)))
+        object.__setattr__(self, "materials", _tuple(self.materials, "materials", str))
+        for name in ("similarity_weights", "grid_fidelities"):
+            if getattr(self, name) is None:
+                raise ValueError(f"{name}: None is not allowed; give a list")
+        weights = _tuple(self.similarity_weights, "similarity_weights", (int, float))
+        object.__setattr__(self, "similarity_weights", tuple(float(w) for w in weights))  # type: ignore[union-attr]
+        object.__setattr__(self, "grid_fidelities", _tuple(self.grid_fidelities, "grid_fidelities", str))
         if isinstance(self.sac, dict):
             object.__setattr__(self, "sac", _sac(self.sac))
         for name in ("b_min", "b_max", "eta", "n_seeds", "total_episodes", "eval_episodes", "workers",
@@ -119,7 +131,8 @@ class SearchConfig:
                              f"{', '.join(FIDELITIES)}")
         if self.load_mg is not None and (len(self.load_mg) != 2 or not 0 < self.load_mg[0] <= self.load_mg[1]):
             raise ValueError(f"load_mg: {self.load_mg!r} must be (low, high) with 0 < low ≤ high (mg)")
-        if not (isinstance(self.target_mg, (int, float)) and self.target_mg > 0):
+        if isinstance(self.target_mg, bool) or not (isinstance(self.target_mg, (int, float))
+                                                    and 0 < self.target_mg < math.inf):
             raise ValueError(f"target_mg: {self.target_mg!r} must be a positive number of mg")
         if self.materials is not None and not self.materials:
             raise ValueError("materials: an empty list; give at least one material name or leave it out")

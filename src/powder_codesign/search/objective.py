@@ -30,6 +30,7 @@ from powder_codesign.morphology import ToolDesign
 from powder_codesign.morphology.similarity import similarity_matrix
 from powder_codesign.search.config import SearchConfig
 from powder_codesign.search.registry import Registry, TrialRecord
+from powder_codesign.search.run import policy_path
 from powder_codesign.train import TrainingRun, evaluate
 from powder_codesign.train import checkpoint as ckpt
 from powder_codesign.utils.lock import exclusive
@@ -228,8 +229,7 @@ class Objective:
     # ------------------------------------------------------------------------------ snapshots
     def _resolve(self, path: str | None) -> Path:
         assert path is not None
-        p = Path(path)
-        return p if p.is_absolute() else self.run_dir / p
+        return policy_path(self.run_dir, path)
 
     def _snapshot(self, design: ToolDesign, budget: int, plan: Plan) -> str | None:
         """Keep the policies at exactly *budget* (the lineage folder itself when it never moves on)."""

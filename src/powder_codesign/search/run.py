@@ -33,7 +33,27 @@ def prepare_run(out: Path, config: SearchConfig, job: str, resume: bool, extra: 
         changed = old.differences(config) + sorted(k for k in extra if saved.get("extra", {}).get(k) != extra[k])
         if changed:
             raise ValueError(f"resume: the settings {', '.join(changed)} differ from those {str(out)!r} was started "
-                             f"with; only total_episodes and workers may change (use a new --out otherwise)")
+                             f"with; only total_episodes, workers and checkpoint_every may change (use a new --out "
+                             f"otherwise)")
     elif out.exists() and any(p.name != "grid" for p in out.iterdir()):
         raise ValueError(f"out: {str(out)!r} exists and is not a run folder; choose an empty or new folder")
     atomic_write_json(path, {"job": job, "config": config.to_dict(), "extra": extra, "version": __version__})
+
+
+def policy_path(run_dir: str | Path, path: str) -> Path:
+    """The folder a record's ``snapshot`` names (relative to the run, or absolute), confined to the run folder
+    and the grid folder the run was started with (``run.json``): files that can run code are never loaded
+    from elsewhere on a record's say-so. A path outside them is a ``ValueError``."""
+    run_dir = Path(run_dir)
+    p = Path(path)
+    resolved = (p if p.is_absolute() else run_dir / p).resolve()
+    roots = [run_dir.resolve()]
+    saved = read_json(run_dir / RUN_FILE, "a run file") if (run_dir / RUN_FILE).exists() else {}
+    grid = saved.get("extra", {}).get("grid") if isinstance(saved, dict) and isinstance(saved.get("extra"), dict) \
+        else None
+    if isinstance(grid, str):
+        roots.append(Path(grid).resolve())
+    if not any(resolved == root or resolved.is_relative_to(root) for root in roots):
+        raise ValueError(f"snapshot: {path!r} in {run_dir / 'trials.jsonl'} is outside the run folder"
+                         f"{' and its grid' if len(roots) > 1 else ''}; policies are loaded only from there")
+    return resolved

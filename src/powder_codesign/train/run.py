@@ -1,9 +1,13 @@
 """A training run: SAC on one design and seed, checkpointed atomically, resumable to a larger budget and
 warm-startable from another design's policy (SPEC §4).
 
-Folder layout (``<root>/<design key>/seed-<seed>/``): ``model.zip`` (networks and optimisers),
-``replay_buffer.pkl``, ``curve.csv`` (final error of every episode), ``checkpoint.json`` (manifest with
-hashes and the run's state, written last) and ``tb/`` (TensorBoard).
+Folder layout (``<root>/<design key>/seed-<seed>/``): ``checkpoint.json`` (the manifest: hashes, the run's
+state and which folder of ``checkpoints/`` holds the checkpoint; switched in one rename), and in that folder
+``model.zip`` (networks and optimisers, read weights-only), ``replay_buffer.npz``, ``rng.json`` (every random
+stream, see :mod:`powder_codesign.train.resume`) and ``curve.csv`` (final error of every episode); ``tb/``
+(TensorBoard). A run killed at any moment and resumed has the same episodes as one never killed.
+Checkpoints written before this layout (``model.zip`` and ``replay_buffer.pkl`` beside the manifest) still
+resume, through SB3's unpickling loader.
 """
 
 from __future__ import annotations
@@ -24,9 +28,8 @@ import numpy as np
 
 from powder_codesign.env import ENV_ID
 from powder_codesign.morphology import ToolDesign
-from powder_codesign.train import checkpoint
+from powder_codesign.train import checkpoint, resume
 from powder_codesign.train.checkpoint import CheckpointError
-from powder_codesign.utils.io import atomic_write_text
 
 STEPS_PER_EPISODE = 10
 
@@ -153,7 +156,7 @@ class TrainingRun:
 
     def __init__(self, root: str | Path, design: ToolDesign | str, seed: int = 0, fidelity: str = "low",
                  env_kwargs: dict[str, Any] | None = None, settings: SACSettings | None = None,
-                 checkpoint_every: int = 50):
+                 checkpoint_every: int = 5):
         self.design = ToolDesign.preset(design) if isinstance(design, str) else design
         self.seed = int(seed)
         self.folder = Path(root) / self.design.key / f"seed-{self.seed}"
@@ -215,12 +218,18 @@ class TrainingRun:
                    device="cpu", tensorboard_log=str(self.folder / "tb"), verbose=0)
 
     def load_model(self, env: gym.Env | None = None):
-        """The checkpointed SAC model (verified against the manifest)."""
-        from stable_baselines3 import SAC
-
+        """The checkpointed SAC model (verified against the manifest), its weights read without unpickling
+        (``torch.load(weights_only=True)``); a damaged or mismatched file is a ``CheckpointError``."""
         if self.state() is None:
             raise CheckpointError(f"{self.folder}: no checkpoint to load")
-        return SAC.load(self.folder / "model.zip", env=env, device="cpu")
+        model = self._new_model(env if env is not None else self.make_env())
+        path = checkpoint.file(self.folder, "model.zip")
+        try:
+            resume.load_weights(model, path)
+        except Exception as exc:
+            raise CheckpointError(f"{path}: not loadable as this run's SAC weights ({type(exc).__name__}: "
+                                  f"{' '.join(str(exc).split())[:300]})") from None
+        return model
 
     def controller(self) -> Callable[[np.ndarray], np.ndarray]:
         """The deterministic policy as an observation → action function."""
@@ -230,29 +239,45 @@ class TrainingRun:
     # ------------------------------------------------------------------------------ training
     def _save(self, model, progress: _Progress, budget: int, warm_start: str | None) -> None:
         self.folder.mkdir(parents=True, exist_ok=True)
-        model_tmp = checkpoint.temporary(self.folder / "model.zip")
-        buffer_tmp = checkpoint.temporary(self.folder / "replay_buffer.pkl")
-        curve_tmp = checkpoint.temporary(self.folder / "curve.csv")
-        model.save(model_tmp)
-        model.save_replay_buffer(buffer_tmp)
+        files = checkpoint.new_folder(self.folder, f"episode-{progress.episodes:06d}")
+        model.save(files / "model.zip")
+        resume.save_buffer(model.replay_buffer, files / "replay_buffer.npz")
+        resume.write_rng(files / "rng.json", model)
         text = io.StringIO()
         writer = csv.writer(text)
         writer.writerow(["episode", "material", "error_mg"])
         writer.writerows(progress.errors)
-        atomic_write_text(curve_tmp, text.getvalue())
+        (files / "curve.csv").write_text(text.getvalue(), encoding="utf-8")
         state = {
             "design": self.design.to_dict(), "key": self.design.key, "seed": self.seed, "fidelity": self.fidelity,
             "episodes": progress.episodes, "transitions": int(model.replay_buffer.size()),
             "timesteps": int(model.num_timesteps), "budget": budget, "warm_start": warm_start,
-            "settings": asdict(self.settings), "env_kwargs": self.env_kwargs,
+            "settings": asdict(self.settings), "env_kwargs": self.env_kwargs, "sb3": resume.counters(model),
         }
-        checkpoint.commit(self.folder, {"model.zip": model_tmp, "replay_buffer.pkl": buffer_tmp,
-                                        "curve.csv": curve_tmp}, state)
+        checkpoint.commit(self.folder, files, state)
 
     def _read_curve(self) -> list[tuple[int, str, float]]:
-        path = self.folder / "curve.csv"
+        path = checkpoint.file(self.folder, "curve.csv")
         with open(path, newline="") as fh:
             return [(int(r["episode"]), r["material"], float(r["error_mg"])) for r in csv.DictReader(fh)]
+
+    def _resume_model(self, env: gym.Env, state: dict[str, Any]):
+        """The model, replay buffer and random streams of the checkpoint, ready to go on training."""
+        where = checkpoint.location(self.folder)
+        if not (where / "replay_buffer.npz").exists():  # a checkpoint of the older layout: SB3's own loaders
+            from stable_baselines3 import SAC
+
+            model = SAC.load(where / "model.zip", env=env, device="cpu")
+            model.load_replay_buffer(where / "replay_buffer.pkl")
+            return model
+        model = self.load_model(env)
+        try:
+            resume.restore_counters(model, state)
+            resume.load_buffer(model.replay_buffer, where / "replay_buffer.npz")
+            resume.restore_rng(model, json.loads((where / "rng.json").read_text(encoding="utf-8")))
+        except (OSError, KeyError, TypeError, ValueError) as exc:
+            raise CheckpointError(f"{where}: the checkpoint cannot be resumed ({type(exc).__name__}: {exc})") from None
+        return model
 
     def _check_settings(self, state: dict[str, Any]) -> None:
         """A resumed run keeps its SAC settings (SB3 restores them from the checkpoint): others are an error."""
@@ -289,8 +314,7 @@ class TrainingRun:
                 return state
         env = self.make_env()
         if state is not None:
-            model = self.load_model(env)
-            model.load_replay_buffer(self.folder / "replay_buffer.pkl")
+            model = self._resume_model(env, state)
             done = _Progress(int(state["episodes"]), budget_episodes, self._read_curve())
             source = state.get("warm_start")
         else:
