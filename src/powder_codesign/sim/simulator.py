@@ -24,6 +24,13 @@ def _grid_for(design: ToolDesign) -> SdfGrid:
     return SdfGrid.for_design(design)
 
 
+def _finite(name: str, value: float) -> None:
+    """A motion's argument must be a finite number: NaN or ±inf would reach the kernel (and crash it)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(value):
+        raise ValueError(f"{name}: {value!r} must be a finite number")
+
+
 @dataclass(frozen=True)
 class StepResult:
     """What one step did. Masses in mg, time in s, angle in degrees."""
@@ -89,6 +96,7 @@ class PowderSim(ParticleSystem):
     def incline_schedule(self, delta_deg: float) -> np.ndarray:
         """The checked schedule of an incline by *delta_deg* (tip down positive) from the current pitch, the
         target kept within [0°, 45°]; empty if the pitch would not change. Records its peaks."""
+        _finite("delta_deg", delta_deg)
         pitch = math.degrees(self.pitch)
         target = float(np.clip(pitch + delta_deg, 0.0, MAX_PITCH_DEG))
         if abs(target - pitch) < 1e-9:
@@ -98,6 +106,7 @@ class PowderSim(ParticleSystem):
 
     def shake_schedule(self, distance_mm: float) -> np.ndarray:
         """The checked schedule of a shake by *distance_mm* (empty for none). Records its peaks."""
+        _finite("distance_mm", distance_mm)
         if distance_mm <= 0:
             return np.zeros((0, 6))
         self.peaks = self.peaks.max(self.motion.check_shake(distance_mm))
@@ -115,8 +124,8 @@ class PowderSim(ParticleSystem):
     def step(self, incline_deg: float, shake_mm: float) -> StepResult:
         """Incline, shake once, wait for the powder to rest (bounded); in high fidelity also for the
         balance reading to settle (bounded)."""
-        if not (math.isfinite(incline_deg) and math.isfinite(shake_mm)):
-            raise ValueError(f"step: incline_deg={incline_deg!r} and shake_mm={shake_mm!r} must be finite numbers")
+        _finite("incline_deg", incline_deg)
+        _finite("shake_mm", shake_mm)
         start = self.substep
         self.incline(incline_deg)
         self.shake(shake_mm)

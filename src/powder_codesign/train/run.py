@@ -1,9 +1,13 @@
 """A training run: SAC on one design and seed, checkpointed atomically, resumable to a larger budget and
 warm-startable from another design's policy (SPEC §4).
 
-Folder layout (``<root>/<design key>/seed-<seed>/``): ``model.zip`` (networks and optimisers),
-``replay_buffer.pkl``, ``curve.csv`` (final error of every episode), ``checkpoint.json`` (manifest with
-hashes and the run's state, written last) and ``tb/`` (TensorBoard).
+Folder layout (``<root>/<design key>/seed-<seed>/``): ``checkpoint.json`` (the manifest: hashes, the run's
+state and which folder of ``checkpoints/`` holds the checkpoint; switched in one rename), and in that folder
+``model.zip`` (networks and optimisers, read weights-only), ``replay_buffer.npz``, ``rng.json`` (every random
+stream, see :mod:`powder_codesign.train.resume`) and ``curve.csv`` (final error of every episode); ``tb/``
+(TensorBoard). A run killed at any moment and resumed has the same episodes as one never killed.
+Checkpoints written before this layout (``model.zip`` and ``replay_buffer.pkl`` beside the manifest) still
+resume, through SB3's unpickling loader.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -23,9 +28,8 @@ import numpy as np
 
 from powder_codesign.env import ENV_ID
 from powder_codesign.morphology import ToolDesign
-from powder_codesign.train import checkpoint
+from powder_codesign.train import checkpoint, resume
 from powder_codesign.train.checkpoint import CheckpointError
-from powder_codesign.utils.io import atomic_write_text
 
 STEPS_PER_EPISODE = 10
 
@@ -63,24 +67,42 @@ class SACSettings:
     torch_threads: int = 1
 
     def __post_init__(self) -> None:
-        if not self.net_arch or any(int(n) < 1 for n in self.net_arch):
-            raise ValueError(f"net_arch: {self.net_arch!r} must be positive layer widths")
-        for name in ("learning_rate", "batch_size", "gradient_steps", "torch_threads"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: {getattr(self, name)!r} must be positive")
+        if isinstance(self.net_arch, (str, bytes)) or not isinstance(self.net_arch, (list, tuple)) \
+                or not self.net_arch or not all(_is_int(n) and n >= 1 for n in self.net_arch):
+            raise ValueError(f"net_arch: {self.net_arch!r} must be positive integer layer widths, e.g. (256, 256)")
+        object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        for name in ("batch_size", "gradient_steps", "torch_threads", "learning_starts_episodes"):
+            value, low = getattr(self, name), 0 if name == "learning_starts_episodes" else 1
+            if not (_is_int(value) and value >= low):
+                raise ValueError(f"{name}: {value!r} must be an integer ≥ {low}")
+        for name, low, high in (("learning_rate", 0.0, math.inf), ("gamma", 0.0, 1.0), ("tau", 0.0, 1.0)):
+            value = getattr(self, name)
+            if not (_is_number(value) and low < value <= high and math.isfinite(value)):
+                raise ValueError(f"{name}: {value!r} must be a number in ({low:g}, {high:g}]")
         if isinstance(self.ent_coef, str):
             head, _, start = self.ent_coef.partition("_")
             if head != "auto" or (start and not _is_positive_number(start)):
                 raise ValueError(f"ent_coef: {self.ent_coef!r} must be a positive number, 'auto' or 'auto_<start>'")
-        elif not self.ent_coef > 0:
+        elif not (_is_number(self.ent_coef) and 0 < self.ent_coef < math.inf):
             raise ValueError(f"ent_coef: {self.ent_coef!r} must be a positive number, 'auto' or 'auto_<start>'")
-        if isinstance(self.target_entropy, str) and self.target_entropy != "auto":
-            raise ValueError(f"target_entropy: {self.target_entropy!r} must be a number or 'auto'")
+        if isinstance(self.target_entropy, str):
+            if self.target_entropy != "auto":
+                raise ValueError(f"target_entropy: {self.target_entropy!r} must be a finite number or 'auto'")
+        elif not (_is_number(self.target_entropy) and math.isfinite(self.target_entropy)):
+            raise ValueError(f"target_entropy: {self.target_entropy!r} must be a finite number or 'auto'")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
 
 def _is_positive_number(text: str) -> bool:
     try:
-        return float(text) > 0
+        return 0 < float(text) < math.inf
     except ValueError:
         return False
 
@@ -134,7 +156,7 @@ class TrainingRun:
 
     def __init__(self, root: str | Path, design: ToolDesign | str, seed: int = 0, fidelity: str = "low",
                  env_kwargs: dict[str, Any] | None = None, settings: SACSettings | None = None,
-                 checkpoint_every: int = 50):
+                 checkpoint_every: int = 5):
         self.design = ToolDesign.preset(design) if isinstance(design, str) else design
         self.seed = int(seed)
         self.folder = Path(root) / self.design.key / f"seed-{self.seed}"
@@ -144,6 +166,33 @@ class TrainingRun:
         if checkpoint_every < 1:
             raise ValueError(f"checkpoint_every: {checkpoint_every} must be ≥ 1")
         self.checkpoint_every = checkpoint_every
+
+    @classmethod
+    def from_folder(cls, folder: str | Path, name: str = "run") -> TrainingRun:
+        """The run whose checkpoint is in *folder* (``<root>/<design key>/seed-<n>``, even if moved or renamed).
+
+        :param name: what the folder is called in error messages (``ValueError`` for a folder that holds no
+            readable checkpoint)."""
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise ValueError(f"{name}: {str(folder)!r} is not a folder; give a training run folder "
+                             f"(<root>/<design key>/seed-<n>)")
+        try:
+            state = checkpoint.read(folder)
+        except CheckpointError as exc:
+            raise ValueError(f"{name}: {exc}") from None
+        if state is None:
+            raise ValueError(f"{name}: {folder} holds no training checkpoint ({checkpoint.MANIFEST})")
+        try:
+            run = cls(folder.parent.parent, ToolDesign.from_dict(state["design"]), state["seed"],
+                      fidelity=state["fidelity"], env_kwargs=state.get("env_kwargs"),
+                      settings=SACSettings(**{k: tuple(v) if k == "net_arch" else v
+                                              for k, v in state.get("settings", {}).items()}))
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise ValueError(f"{name}: {folder / checkpoint.MANIFEST} does not describe a training run "
+                             f"({type(exc).__name__}: {exc})") from None
+        run.folder = folder
+        return run
 
     # ------------------------------------------------------------------------------ state
     def state(self) -> dict[str, Any] | None:
@@ -169,12 +218,18 @@ class TrainingRun:
                    device="cpu", tensorboard_log=str(self.folder / "tb"), verbose=0)
 
     def load_model(self, env: gym.Env | None = None):
-        """The checkpointed SAC model (verified against the manifest)."""
-        from stable_baselines3 import SAC
-
+        """The checkpointed SAC model (verified against the manifest), its weights read without unpickling
+        (``torch.load(weights_only=True)``); a damaged or mismatched file is a ``CheckpointError``."""
         if self.state() is None:
             raise CheckpointError(f"{self.folder}: no checkpoint to load")
-        return SAC.load(self.folder / "model.zip", env=env, device="cpu")
+        model = self._new_model(env if env is not None else self.make_env())
+        path = checkpoint.file(self.folder, "model.zip")
+        try:
+            resume.load_weights(model, path)
+        except Exception as exc:
+            raise CheckpointError(f"{path}: not loadable as this run's SAC weights ({type(exc).__name__}: "
+                                  f"{' '.join(str(exc).split())[:300]})") from None
+        return model
 
     def controller(self) -> Callable[[np.ndarray], np.ndarray]:
         """The deterministic policy as an observation → action function."""
@@ -184,29 +239,45 @@ class TrainingRun:
     # ------------------------------------------------------------------------------ training
     def _save(self, model, progress: _Progress, budget: int, warm_start: str | None) -> None:
         self.folder.mkdir(parents=True, exist_ok=True)
-        model_tmp = checkpoint.temporary(self.folder / "model.zip")
-        buffer_tmp = checkpoint.temporary(self.folder / "replay_buffer.pkl")
-        curve_tmp = checkpoint.temporary(self.folder / "curve.csv")
-        model.save(model_tmp)
-        model.save_replay_buffer(buffer_tmp)
+        files = checkpoint.new_folder(self.folder, f"episode-{progress.episodes:06d}")
+        model.save(files / "model.zip")
+        resume.save_buffer(model.replay_buffer, files / "replay_buffer.npz")
+        resume.write_rng(files / "rng.json", model)
         text = io.StringIO()
         writer = csv.writer(text)
         writer.writerow(["episode", "material", "error_mg"])
         writer.writerows(progress.errors)
-        atomic_write_text(curve_tmp, text.getvalue())
+        (files / "curve.csv").write_text(text.getvalue(), encoding="utf-8")
         state = {
             "design": self.design.to_dict(), "key": self.design.key, "seed": self.seed, "fidelity": self.fidelity,
             "episodes": progress.episodes, "transitions": int(model.replay_buffer.size()),
             "timesteps": int(model.num_timesteps), "budget": budget, "warm_start": warm_start,
-            "settings": asdict(self.settings), "env_kwargs": self.env_kwargs,
+            "settings": asdict(self.settings), "env_kwargs": self.env_kwargs, "sb3": resume.counters(model),
         }
-        checkpoint.commit(self.folder, {"model.zip": model_tmp, "replay_buffer.pkl": buffer_tmp,
-                                        "curve.csv": curve_tmp}, state)
+        checkpoint.commit(self.folder, files, state)
 
     def _read_curve(self) -> list[tuple[int, str, float]]:
-        path = self.folder / "curve.csv"
+        path = checkpoint.file(self.folder, "curve.csv")
         with open(path, newline="") as fh:
             return [(int(r["episode"]), r["material"], float(r["error_mg"])) for r in csv.DictReader(fh)]
+
+    def _resume_model(self, env: gym.Env, state: dict[str, Any]):
+        """The model, replay buffer and random streams of the checkpoint, ready to go on training."""
+        where = checkpoint.location(self.folder)
+        if not (where / "replay_buffer.npz").exists():  # a checkpoint of the older layout: SB3's own loaders
+            from stable_baselines3 import SAC
+
+            model = SAC.load(where / "model.zip", env=env, device="cpu")
+            model.load_replay_buffer(where / "replay_buffer.pkl")
+            return model
+        model = self.load_model(env)
+        try:
+            resume.restore_counters(model, state)
+            resume.load_buffer(model.replay_buffer, where / "replay_buffer.npz")
+            resume.restore_rng(model, json.loads((where / "rng.json").read_text(encoding="utf-8")))
+        except (OSError, KeyError, TypeError, ValueError) as exc:
+            raise CheckpointError(f"{where}: the checkpoint cannot be resumed ({type(exc).__name__}: {exc})") from None
+        return model
 
     def _check_settings(self, state: dict[str, Any]) -> None:
         """A resumed run keeps its SAC settings (SB3 restores them from the checkpoint): others are an error."""
@@ -243,8 +314,7 @@ class TrainingRun:
                 return state
         env = self.make_env()
         if state is not None:
-            model = self.load_model(env)
-            model.load_replay_buffer(self.folder / "replay_buffer.pkl")
+            model = self._resume_model(env, state)
             done = _Progress(int(state["episodes"]), budget_episodes, self._read_curve())
             source = state.get("warm_start")
         else:
