@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 import pytest
 
@@ -13,6 +15,14 @@ from powder_codesign.morphology.presets import PRESETS
 def random_designs(n: int, seed: int = 0) -> list[ToolDesign]:
     """*n* designs drawn from the search space."""
     return [ToolDesign.from_configuration(c) for c in configuration_space(seed).sample_configuration(n)]
+
+
+def fresh_bed_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Point the bed and capacity cache at a fresh folder for as long as the calling fixture lives."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("POWDER_CODESIGN_CACHE", str(tmp_path_factory.mktemp("cache")))
+    yield
+    mp.undo()
 
 
 @pytest.fixture(scope="session")

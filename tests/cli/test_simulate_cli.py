@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import subprocess
 import sys
@@ -43,6 +44,11 @@ def test_json_prints_one_object_and_writes_its_files(env, tmp_path):
     assert Path(result["files"]["png"]).read_bytes()[:4] == b"\x89PNG"
     assert json.loads((tmp_path / "summary.json").read_text())["steps"] == result["steps"]
     assert "step 2/2" in proc.stderr  # progress on stderr, stdout stays one JSON object
+    # what the motion demanded (SPEC §2.2): two 3° inclines in 0.2 s and 3 mm shakes in 0.05 s each way,
+    # cycloidal: peak acceleration 2π·d/T², jerk 4π²·d/T³
+    assert result["peak_acceleration_m_s2"] == pytest.approx(2 * math.pi * 0.003 / 0.05**2)
+    assert result["peak_jerk_m_s3"] == pytest.approx(4 * math.pi**2 * 0.003 / 0.05**3)
+    assert result["peak_angular_acceleration_rad_s2"] == pytest.approx(2 * math.pi * math.radians(3.0) / 0.2**2)
 
 
 def test_no_gif_skips_the_animation(env, tmp_path):

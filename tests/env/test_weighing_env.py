@@ -14,6 +14,7 @@ from powder_codesign.env.task import IN_DISTRIBUTION, TaskConfig
 from powder_codesign.sim import fidelity_config
 from powder_codesign.sim.loading import brim_full_particles
 from powder_codesign.sim.rollout import default_particles
+from tests.conftest import fresh_bed_cache
 
 SMALL = {"load_mg": (6.0, 8.0), "target_mg": 2.0}  # 120–160 particles: fast
 
@@ -21,10 +22,7 @@ SMALL = {"load_mg": (6.0, 8.0), "target_mg": 2.0}  # 120–160 particles: fast
 @pytest.fixture(autouse=True, scope="module")
 def _bed_cache(tmp_path_factory):
     # one fresh cache for the module: the tool's capacity and the beds are measured once, not per test
-    mp = pytest.MonkeyPatch()
-    mp.setenv("POWDER_CODESIGN_CACHE", str(tmp_path_factory.mktemp("cache")))
-    yield
-    mp.undo()
+    yield from fresh_bed_cache(tmp_path_factory)
 
 
 @pytest.mark.parametrize("fidelity", ["low", "high"])

@@ -60,15 +60,16 @@ def test_env_step_takes_two_finite_numbers_or_raises_value_error(env, action):
 
 
 @SETTINGS
-@given(field=st.sampled_from(["target_mg", "load_mg", "materials", "steps", "max_incline_deg", "max_shake_mm"]),
-       value=VALUES)
+@given(field=st.sampled_from(["target_mg", "fill", "load_mg", "materials", "steps", "max_incline_deg",
+                              "max_shake_mm"]), value=VALUES)
 def test_task_fields_are_valid_or_a_value_error_naming_them(field, value):
     try:
         task = TaskConfig(**{field: value})
     except ValueError as exc:
         assert str(exc).startswith(f"{field}: ")
         return
-    for lo, hi in (task.target_mg, task.load_mg):
+    assert task.load_mg is None or field == "load_mg"  # the load is a fill unless a mass is given
+    for lo, hi in (task.target_mg, task.fill) + ((task.load_mg,) if task.load_mg is not None else ()):
         assert math.isfinite(lo) and math.isfinite(hi) and lo <= hi
     assert all(isinstance(m, str) for m in task.materials) and isinstance(task.steps, int)
 

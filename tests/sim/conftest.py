@@ -8,6 +8,7 @@ import pytest
 from powder_codesign import ToolDesign
 from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config
 from powder_codesign.sim.loading import settled_bed
+from tests.conftest import fresh_bed_cache
 
 FREE = ParticleParams(friction_static=0.1, friction_dynamic=0.08, wall_friction_static=0.1,
                       wall_friction_dynamic=0.08)
@@ -17,10 +18,7 @@ STICKY = ParticleParams(friction_static=0.5, friction_dynamic=0.4, cohesion=0.1,
 
 @pytest.fixture(autouse=True, scope="session")
 def _bed_cache(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("POWDER_CODESIGN_CACHE", str(tmp_path_factory.mktemp("cache")))
-    yield
-    mp.undo()
+    yield from fresh_bed_cache(tmp_path_factory)
 
 
 def loaded_sim(design: ToolDesign | str = "standard", params: ParticleParams = FREE, n: int = 600,
