@@ -18,22 +18,13 @@ import numpy as np
 
 from powder_codesign import ToolDesign
 from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config, load_library
-from powder_codesign.sim.loading import settled_bed
+from powder_codesign.sim.loading import overlap_stats, settled_bed
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS, default_particles
 
 # A mid-range powder, fixed here so that the benchmark does not move when the library is recalibrated.
 POWDER = ParticleParams(friction_static=0.2, friction_dynamic=0.16, wall_friction_static=0.2,
                         wall_friction_dynamic=0.16)
 ACTIONS = DEFAULT_ACTIONS  # ten maximal feasible steps: incline 3°, shake 3 mm
-
-
-def overlap(positions: np.ndarray, radius: float) -> tuple[float, float]:
-    from scipy.spatial import cKDTree
-
-    pairs = cKDTree(positions).query_pairs(2 * radius, output_type="ndarray")
-    gap = np.linalg.norm(positions[pairs[:, 0]] - positions[pairs[:, 1]], axis=1)
-    ov = (2 * radius - gap) / (2 * radius)
-    return float(ov.mean()), float(ov.max())
 
 
 def episode(design: ToolDesign, fidelity: str, bed: np.ndarray, threads: int,
@@ -71,7 +62,7 @@ def main() -> None:
     default = default_particles(design, low)
     for n in args.particles or (default // 2, default):
         bed = settled_bed(design, powder, n, low)
-        mean, worst = overlap(bed, low.radius_mm)
+        mean, worst = overlap_stats(bed, low.radius_mm)
         for fidelity in ("low", "high"):
             for threads in (1, 2):
                 episode(design, fidelity, bed, threads, powder)  # warm-up (compilation, caches)

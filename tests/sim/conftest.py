@@ -48,15 +48,3 @@ def tilt_to(sim: PowderSim, pitch_deg: float, step_deg: float = TILT_STEP_DEG) -
     while abs(remaining := pitch_deg - float(np.degrees(sim.pitch))) > 1e-9:
         substeps += sim.incline(float(np.clip(remaining, -step_deg, step_deg)))
     return substeps
-
-
-def overlap_stats(positions: np.ndarray, radius: float) -> tuple[float, float]:
-    """Mean and max overlap of touching pairs, as fractions of the diameter."""
-    from scipy.spatial import cKDTree
-
-    pairs = cKDTree(positions).query_pairs(2 * radius, output_type="ndarray")
-    if len(pairs) == 0:
-        return 0.0, 0.0
-    gap = np.linalg.norm(positions[pairs[:, 0]] - positions[pairs[:, 1]], axis=1)
-    overlap = (2 * radius - gap) / (2 * radius)
-    return float(overlap.mean()), float(overlap.max())

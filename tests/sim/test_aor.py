@@ -14,10 +14,13 @@ from powder_codesign.sim.calibrate import (
     WALL_AXIS,
     WALL_FRICTION,
     _constrained,
+    bed_overlap,
     max_cohesion,
     params_from_unit,
     select_sets,
 )
+from powder_codesign.sim.config import fidelity_config
+from powder_codesign.sim.loading import BED_MAX_OVERLAP, BED_MEAN_OVERLAP
 from powder_codesign.sim.materials import ParticleParams
 
 SMALL = AorSetup(pedestal_radius=2.0, batch=40, max_particles=700)
@@ -127,3 +130,15 @@ def test_calibration_fixes_the_wall_friction_to_the_powders_friction_against_pla
     for bad in (lo - 0.01, hi + 0.01):
         with pytest.raises(ValueError, match="wall_friction"):
             _constrained(u, 0.5, bad)
+
+
+def test_a_set_whose_bed_compresses_is_not_kept():
+    # SPEC §2.2: every kept set settles into a brim-full bed below 2 % mean and 10 % max overlap; a strongly
+    # cohesive powder pulls its bed tighter than a free-flowing one
+    config = fidelity_config("low")
+    free = bed_overlap(ParticleParams(friction_static=0.15, friction_dynamic=0.12, wall_friction_static=0.4,
+                                      wall_friction_dynamic=0.32), config)
+    sticky = bed_overlap(ParticleParams(friction_static=0.05, friction_dynamic=0.04, cohesion=0.5,
+                                        wall_friction_static=0.5, wall_friction_dynamic=0.4), config)
+    assert free[0] < BED_MEAN_OVERLAP and free[1] < BED_MAX_OVERLAP
+    assert sticky[0] > free[0] and not (sticky[0] < BED_MEAN_OVERLAP and sticky[1] < BED_MAX_OVERLAP)

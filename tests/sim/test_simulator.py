@@ -8,9 +8,9 @@ import pytest
 from powder_codesign import ToolDesign
 from powder_codesign.env.task import TaskConfig
 from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config, load_library
-from powder_codesign.sim.loading import brim_full_particles, lattice_fill, settled_bed
+from powder_codesign.sim.loading import brim_full_particles, lattice_fill, overlap_stats, settled_bed
 from powder_codesign.sim.motion import MotionLimitError
-from tests.sim.conftest import FREE, STICKY, loaded_sim, overlap_stats, run_actions, tilt_to
+from tests.sim.conftest import FREE, STICKY, loaded_sim, run_actions, tilt_to
 
 TILT_AND_SHAKE = [(3.0, 2.0)] * 10
 

@@ -44,8 +44,16 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
 
+from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim.aor import measure_aor
 from powder_codesign.sim.config import SimConfig, fidelity_config
+from powder_codesign.sim.loading import (
+    BED_MAX_OVERLAP,
+    BED_MEAN_OVERLAP,
+    brim_full_particles,
+    overlap_stats,
+    settled_bed,
+)
 from powder_codesign.sim.materials import LIBRARY_FILE, Material, ParticleParams
 from powder_codesign.utils.io import atomic_write_json
 
@@ -169,6 +177,14 @@ def _measure_mean(params: ParticleParams, config: SimConfig, seed: int, repeats:
     return float(np.mean([_measure(params, config, seed + 100 * t) for t in range(repeats)]))
 
 
+def bed_overlap(params: ParticleParams, config: SimConfig) -> tuple[float, float]:
+    """Mean and max overlap (fractions of the diameter) of the brim-full bed of the standard tool that
+    *params* settle into at *config*: a set is kept only below 2 % and 10 % (SPEC §2.2)."""
+    design = ToolDesign()
+    bed = settled_bed(design, params, brim_full_particles(design, config), config, use_cache=False)
+    return overlap_stats(bed, config.radius_mm)
+
+
 def _evaluate(u: np.ndarray, seed: int, config: SimConfig) -> Evaluation:
     params = params_from_unit(u)
     return Evaluation(tuple(float(x) for x in u), params, seed, _measure(params, config, seed))
@@ -287,8 +303,10 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
             far.append(e)
             continue
         angle = _measure_mean(e.params, config, 10_000 + 1000 * seed + j)
-        _log(f"[{name} {aor_deg:.0f}°] candidate {j + 1}: {e.aor_deg:.1f}° → re-measured {angle:.1f}°")
-        if abs(angle - aor_deg) <= ACCEPT_DEG:
+        mean, worst = bed_overlap(e.params, config)
+        _log(f"[{name} {aor_deg:.0f}°] candidate {j + 1}: {e.aor_deg:.1f}° → re-measured {angle:.1f}°, "
+             f"bed overlap {100 * mean:.2f} % / {100 * worst:.1f} %")
+        if abs(angle - aor_deg) <= ACCEPT_DEG and mean < BED_MEAN_OVERLAP and worst < BED_MAX_OVERLAP:
             chosen.append(e)
             remeasured.append(angle)
         else:

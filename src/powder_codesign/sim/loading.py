@@ -19,6 +19,22 @@ BED_VERSION = 3  # bump when the solver's physics or the geometry changes: older
 SETTLE_SECONDS = 1.0
 
 
+BED_MEAN_OVERLAP, BED_MAX_OVERLAP = 0.02, 0.10  # a settled bed's limits, fractions of the diameter (SPEC §2.2)
+
+
+def overlap_stats(positions: np.ndarray, radius: float) -> tuple[float, float]:
+    """Mean and max overlap of the touching pairs of equal spheres at *positions*, as fractions of the
+    diameter (0, 0 if none touch)."""
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(positions).query_pairs(2 * radius, output_type="ndarray")
+    if len(pairs) == 0:
+        return 0.0, 0.0
+    gap = np.linalg.norm(positions[pairs[:, 0]] - positions[pairs[:, 1]], axis=1)
+    overlap = (2 * radius - gap) / (2 * radius)
+    return float(overlap.mean()), float(overlap.max())
+
+
 def cache_dir() -> Path:
     """Folder of cached beds: ``$POWDER_CODESIGN_CACHE`` or ``~/.cache/powder-codesign``."""
     root = os.environ.get("POWDER_CODESIGN_CACHE") or Path.home() / ".cache" / "powder-codesign"
