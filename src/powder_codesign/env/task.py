@@ -38,7 +38,7 @@ class TaskConfig:
 
     :param target_mg: target dose (mg), or a (low, high) range drawn uniformly per episode.
     :param fill: the initial load as a fraction of the tool's measured capacity (a scoop), or a (low, high)
-        range drawn uniformly per episode; the default 80–100 % is about 49–61 mg for the standard tool
+        range drawn uniformly per episode; the default 80–100 % is about 43–53 mg for the standard tool
         (:func:`~powder_codesign.sim.loading.brim_full_particles`).
     :param load_mg: instead of *fill*, the initial load of the *standard* tool in mg (a design carries this
         times capacity(design) / capacity(standard)); ``None``: use *fill*.
