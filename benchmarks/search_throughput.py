@@ -72,7 +72,7 @@ def measure_paper_episode(episodes: int, root: Path) -> dict[str, float]:
     env.close()
     setup = time.monotonic() - started
     run = TrainingRun(root / "paper", design, seed=0, fidelity=paper.fidelity, task=paper.task,
-                      settings=replace(paper.sac, learning_starts_episodes=1), checkpoint_every=10_000)
+                      settings=replace(paper.learner, learning_starts_episodes=1), checkpoint_every=10_000)
     run.train(1, progress=False)  # learning starts after this episode
     started = time.monotonic()
     run.train(1 + episodes, progress=False)

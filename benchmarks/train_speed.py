@@ -20,7 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import gymnasium as gym
 
-from powder_codesign.train import SACSettings, TrainingRun
+from powder_codesign.train import LearnerSettings, TrainingRun
 
 
 class StepTimer(gym.Wrapper):
@@ -57,7 +57,7 @@ class TimedRun(TrainingRun):
         return self.timers[-1]
 
 
-def measure(episodes: int, settings: SACSettings, seed: int) -> tuple[float, float]:
+def measure(episodes: int, settings: LearnerSettings, seed: int) -> tuple[float, float]:
     """Wall time and simulation time of training *episodes* episodes from scratch (one thread)."""
     from powder_codesign.search.trial import limit_threads
 
@@ -69,7 +69,7 @@ def measure(episodes: int, settings: SACSettings, seed: int) -> tuple[float, flo
         return time.perf_counter() - start, sum(t.seconds for t in run.timers)
 
 
-def side_by_side(workers: int, episodes: int, settings: SACSettings, seed: int) -> tuple[float, float]:
+def side_by_side(workers: int, episodes: int, settings: LearnerSettings, seed: int) -> tuple[float, float]:
     """Wall time of *workers* runs of *episodes* episodes training at once in separate processes, and the
     median share of their time in simulation."""
     with ProcessPoolExecutor(workers) as pool:
@@ -88,7 +88,7 @@ def main() -> None:
     parser.add_argument("--gradient-steps", type=int, default=1)
     parser.add_argument("--workers", default="1,2", help="runs training side by side, one process each")
     args = parser.parse_args()
-    settings = SACSettings(net_arch=tuple(int(n) for n in args.net.split(",")), gradient_steps=args.gradient_steps,
+    settings = LearnerSettings(net_arch=tuple(int(n) for n in args.net.split(",")), gradient_steps=args.gradient_steps,
                            learning_starts_episodes=1)
     measure(2, settings, seed=0)  # warm-up: numba compiles or loads its cache, beds settle
     print(f"SAC {args.net}, {args.gradient_steps} gradient step(s) per env step, {args.episodes} episodes per run, "

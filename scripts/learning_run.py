@@ -1,13 +1,18 @@
-"""Does SAC learn the weighing task? Train the standard tool in stages and evaluate after each (SPEC §4).
+"""Which learner learns the twin in a few hundred episodes? Learning curves and evaluations of several
+learners, designs and seeds against the scripted baseline, untuned and tuned (SPEC §4, issue 14).
 
-    .venv/bin/python scripts/learning_run.py --out runs/learning --stages 250,500,1000 [--gradient-steps 1]
+    .venv/bin/python scripts/learning_run.py --out runs/learning --designs standard,config-2 --seeds 0,1,2 \\
+        --learners configs/learners/sac.yaml,configs/learners/droq.yaml,configs/learners/tqc.yaml,\\
+configs/learners/crossq.yaml --episodes 330 --workers 2 --gains runs/baseline
 
-Each stage resumes the same run (``OUT/<key>/seed-<seed>``) to a larger budget, then evaluates the
-deterministic policy with the evaluation protocol (E episodes per in-distribution material, low fidelity;
-``--high`` adds the high fidelity at the last stage). The scripted baseline is evaluated once with the
-same protocol and seeds. Results go to ``OUT/learning.json`` after every stage (atomically), so an
-interrupted run keeps what it measured and a rerun resumes training where it stopped. Hours of compute:
-not part of CI; the results of the run quoted in the README are kept in ``results/learning/``.
+A job is one (learner, design, seed): it trains in low fidelity to ``--episodes`` (resuming its checkpoint in
+``OUT/runs/<learner>``), then evaluates the deterministic policy with the protocol (E episodes per
+in-distribution powder, evaluation seed 12345) in both fidelities. The baseline is evaluated with the same
+episodes, with its default gains and with the gains ``powder-codesign tune-baseline`` found per design
+(``--gains FOLDER`` of ``<design key>.json``). Jobs run ``--workers`` at a time, one process and one thread
+each. ``OUT/results.json`` is rewritten (atomically) after every job, so an interrupted experiment keeps what
+it measured and a rerun goes on where it stopped; ``OUT/curves.png`` and ``OUT/table.md`` are redrawn from it.
+Hours of compute: not part of CI. The results quoted in docs/train.md are kept in ``results/learning/``.
 """
 
 from __future__ import annotations
@@ -15,108 +20,226 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict
+from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from powder_codesign.analysis.curves import read_curve_csv
-from powder_codesign.train import SACSettings, ScriptedController, TrainingRun, evaluate
-from powder_codesign.utils.io import atomic_write_bytes, atomic_write_json
+from powder_codesign.env.task import TaskConfig
+from powder_codesign.sim.config import FIDELITY_NAMES
+from powder_codesign.train import LearnerSettings, ScriptedController, TrainingRun, evaluate
+from powder_codesign.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+
+EVALUATION_SEED = 12345
 
 
-def _summary(result, seconds: float) -> dict:
-    return {"score_mg": result.score, "per_material": result.per_material, "seconds": round(seconds, 1)}
+def _summary(result: Any, seconds: float) -> dict[str, Any]:
+    return {"score_mg": result.score, "per_material": result.per_material, "errors": result.errors,
+            "seconds": round(seconds, 1)}
 
 
-def plot(record: dict, curve: Path, path: Path) -> Path:
-    """The training curve (each episode's final error and a 20-episode mean), the deterministic policy's
-    evaluated L at each stage and the scripted baseline's L."""
-    import numpy as np
+def _evaluate_all(controller: Any, design: str, episodes_per_material: int, task: TaskConfig) -> dict[str, Any]:
+    out = {}
+    for fidelity in FIDELITY_NAMES:
+        start = time.monotonic()
+        result = evaluate(controller, design, fidelity, episodes_per_material=episodes_per_material, task=task,
+                          seed=EVALUATION_SEED)
+        out[fidelity] = _summary(result, time.monotonic() - start)
+    return out
+
+
+def learner_job(out: str, name: str, settings: dict[str, Any], design: str, seed: int, episodes: int,
+                episodes_per_material: int) -> dict[str, Any]:
+    """Train one (learner, design, seed) to *episodes* and evaluate it in both fidelities."""
+    run = TrainingRun(Path(out) / "runs" / name, design, seed, settings=LearnerSettings.from_dict(settings))
+    start = time.monotonic()
+    before = run.episodes
+    run.train(episodes, progress=True)
+    trained = time.monotonic() - start
+    result = _evaluate_all(run.controller(), design, episodes_per_material, run.task)
+    result.update(folder=str(run.folder), train_seconds=round(trained, 1), trained_episodes=episodes - before)
+    return result
+
+
+def baseline_job(gains: dict[str, float] | None, design: str, episodes_per_material: int) -> dict[str, Any]:
+    """The scripted baseline (default or tuned *gains*) on the evaluation episodes, in both fidelities."""
+    controller = ScriptedController(**(gains or {}))
+    result = _evaluate_all(controller, design, episodes_per_material, TaskConfig())
+    result["gains"] = {"hold_fraction": controller.hold_fraction, "ease": controller.ease,
+                       "overshoot": controller.overshoot}
+    return result
+
+
+def _tuned_gains(folder: Path | None, design: str) -> dict[str, float] | None:
+    from powder_codesign.morphology import ToolDesign
+
+    if folder is None:
+        return None
+    path = folder / f"{ToolDesign.preset(design).key}.json"
+    if not path.exists():
+        return None
+    data = json.loads(path.read_text(encoding="utf-8"))
+    return dict(data["best_gains"])
+
+
+# ------------------------------------------------------------------------------ figures and tables
+def _mean_curve(folders: list[Path], episodes: int, window: int = 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The seeds' running means of the training error (x, mean over seeds, sd over seeds)."""
+    curves = []
+    for folder in folders:
+        _, errors = read_curve_csv(_curve_file(folder))
+        errors = np.asarray(errors[:episodes], dtype=float)
+        if len(errors) >= window:
+            curves.append(np.convolve(errors, np.ones(window) / window, mode="valid"))
+    if not curves:
+        return np.array([]), np.array([]), np.array([])
+    n = min(len(c) for c in curves)
+    stack = np.array([c[:n] for c in curves])
+    return np.arange(window, window + n), stack.mean(axis=0), stack.std(axis=0)
+
+
+def _curve_file(folder: Path) -> Path:
+    from powder_codesign.train import checkpoint
+
+    return checkpoint.file(folder, "curve.csv")
+
+
+def plot(record: dict[str, Any], path: Path) -> Path:
+    """Per design: the training error (20-episode running mean, mean ± sd over seeds) against episodes and
+    against training wall time, the evaluated L (low fidelity) per seed, and the baselines' L."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     from powder_codesign.analysis.figures import png
 
-    episodes, errors = read_curve_csv(curve)
-    fig = Figure(figsize=(6.4, 3.6), dpi=110, layout="constrained")
+    designs = record["designs"]
+    fig = Figure(figsize=(11, 3.4 * len(designs)), dpi=110, layout="constrained")
     FigureCanvasAgg(fig)
-    ax = fig.subplots()
-    ax.plot(episodes, errors, ".", ms=2, alpha=0.3, color="C0", label="training episode (stochastic policy)")
-    if len(errors) >= 20:
-        ax.plot(episodes[19:], np.convolve(errors, np.ones(20) / 20, mode="valid"), color="C0", lw=1.5,
-                label="mean of 20 episodes")
-    stages = sorted(int(b) for b in record["stages"])
-    ax.plot(stages, [record["stages"][str(b)]["low"]["score_mg"] for b in stages], "o-", color="C3",
-            label="evaluated L (deterministic, low fidelity)")
-    ax.axhline(record["baseline"]["score_mg"], color="k", ls="--", lw=1, label="scripted baseline L")
-    ax.set_xlabel("training episodes")
-    ax.set_ylabel("final error (mg)")
-    ax.set_ylim(0, max(5.0, record["baseline"]["score_mg"] * 2))
-    ax.legend(fontsize=7, frameon=False)
+    axes = np.atleast_2d(fig.subplots(len(designs), 2, squeeze=False))
+    for row, design in enumerate(designs):
+        for col, against in enumerate(("episodes", "wall time (min, one core)")):
+            ax = axes[row, col]
+            for k, name in enumerate(record["learners"]):
+                jobs = [j for key, j in record["jobs"].items() if key.startswith(f"{name}/{design}/")]
+                if not jobs:
+                    continue
+                x, mean, sd = _mean_curve([Path(j["folder"]) for j in jobs], record["episodes"])
+                if not len(x):
+                    continue
+                seconds = np.mean([j["train_seconds"] / max(j["trained_episodes"], 1) for j in jobs])
+                xs = x if col == 0 else x * seconds / 60
+                ax.plot(xs, mean, color=f"C{k}", lw=1.4, label=f"{name} (training, {len(jobs)} seeds)")
+                ax.fill_between(xs, mean - sd, mean + sd, color=f"C{k}", alpha=0.15, lw=0)
+                evaluated = [j["low"]["score_mg"] for j in jobs]
+                at = record["episodes"] if col == 0 else record["episodes"] * seconds / 60
+                ax.plot([at] * len(evaluated), evaluated, "o", color=f"C{k}", ms=4, mfc="none")
+            for label, style in (("baseline", ":"), ("tuned baseline", "--")):
+                entry = record["baselines"].get(f"{label}/{design}")
+                if entry is not None:
+                    ax.axhline(entry["low"]["score_mg"], color="k", ls=style, lw=1, label=f"{label} L (low)")
+            ax.set_xlabel(f"training {against}")
+            ax.set_ylabel("final error (mg)")
+            ax.set_ylim(0, 6)
+            ax.set_title(f"{design}: error against {against.split(' (')[0]}", fontsize=9)
+            if col == 0:
+                ax.legend(fontsize=6.5, frameon=False, ncol=2)
     return atomic_write_bytes(path, png(fig))
 
 
-def _number_or_text(value: str) -> float | str:
-    try:
-        return float(value)
-    except ValueError:
-        return value
+def table(record: dict[str, Any]) -> str:
+    """Markdown: per design, controller and fidelity, L (mean ± sd over seeds) and each powder's mean ± sd over
+    all evaluation episodes of all seeds."""
+    materials = TaskConfig().materials
+    lines = ["| design | controller | fidelity | seeds | L (mg) | " + " | ".join(materials) + " |",
+             "|---" * (5 + len(materials)) + "|"]
+    for design in record["designs"]:
+        rows = [(label, [entry]) for label in ("baseline", "tuned baseline")
+                if (entry := record["baselines"].get(f"{label}/{design}")) is not None]
+        for name in record["learners"]:
+            jobs = [j for key, j in sorted(record["jobs"].items()) if key.startswith(f"{name}/{design}/")]
+            if jobs:
+                rows.append((f"{name}, {record['episodes']} episodes", jobs))
+        for fidelity in FIDELITY_NAMES:
+            for label, entries in rows:
+                scores = [e[fidelity]["score_mg"] for e in entries]
+                cells = []
+                for m in materials:
+                    errors = np.concatenate([e[fidelity]["errors"][m] for e in entries])
+                    cells.append(f"{errors.mean():.2f} ± {errors.std():.2f}")
+                spread = f" ± {np.std(scores):.2f}" if len(scores) > 1 else ""
+                n = "–" if label.endswith("baseline") else len(entries)
+                lines.append(f"| {design} | {label} | {fidelity} | {n} | "
+                             f"**{np.mean(scores):.2f}**{spread} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
+# ------------------------------------------------------------------------------ the experiment
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/learning"))
-    parser.add_argument("--design", default="standard")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--stages", default="250,500,1000", help="episode budgets, comma-separated")
-    parser.add_argument("--episodes-per-material", type=int, default=10)
-    parser.add_argument("--gradient-steps", type=int, default=1)
-    parser.add_argument("--net", default="256,256", help="hidden layer widths")
-    parser.add_argument("--ent-coef", default="0.01", help="a number (fixed α) or auto")
-    parser.add_argument("--target-entropy", default="auto", help="a number or auto")
-    parser.add_argument("--target-mg", type=float, default=15.0)
-    parser.add_argument("--load-mg", default=None, help="LOW,HIGH load of the standard tool (default: the env's)")
-    parser.add_argument("--high", action="store_true", help="also evaluate in high fidelity at the last stage")
+    parser.add_argument("--designs", default="standard", help="design presets, comma-separated")
+    parser.add_argument("--seeds", default="0,1,2", help="learner seeds, comma-separated")
+    parser.add_argument("--learners", default="configs/learners/sac.yaml",
+                        help="learner settings files (YAML/TOML), comma-separated; a learner is named by its file")
+    parser.add_argument("--episodes", type=int, default=330, help="training budget of every job")
+    parser.add_argument("--episodes-per-material", type=int, default=10, help="evaluation episodes E per powder")
+    parser.add_argument("--gains", type=Path, default=None,
+                        help="folder of tune-baseline results (<design key>.json) for the tuned baseline")
+    parser.add_argument("--workers", type=int, default=2, help="jobs at a time (one process and thread each)")
     args = parser.parse_args()
-    stages = sorted(int(s) for s in args.stages.split(","))
-    settings = SACSettings(net_arch=tuple(int(n) for n in args.net.split(",")), gradient_steps=args.gradient_steps,
-                           ent_coef=_number_or_text(args.ent_coef), target_entropy=_number_or_text(args.target_entropy))
-    task = {"target_mg": args.target_mg}
-    if args.load_mg:
-        task["load_mg"] = tuple(float(v) for v in args.load_mg.split(","))
-    run = TrainingRun(args.out, args.design, seed=args.seed, settings=settings, env_kwargs=task)
-    path = args.out / "learning.json"
-    record = json.loads(path.read_text()) if path.exists() else {"settings": vars(args) | {"out": str(args.out)},
-                                                                    "stages": {}}
-    protocol = {"episodes_per_material": args.episodes_per_material, "seed": 12345, **task}
-    if "baseline" not in record:
-        start = time.monotonic()
-        record["baseline"] = _summary(evaluate(ScriptedController(), args.design, "low", **protocol),
-                                      time.monotonic() - start)
+    designs = [d.strip() for d in args.designs.split(",") if d.strip()]
+    seeds = [int(s) for s in args.seeds.split(",")]
+    learners = {Path(p).stem: LearnerSettings.load(p) for p in args.learners.split(",") if p.strip()}
+    path = args.out / "results.json"
+    record = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {"jobs": {}, "baselines": {}}
+    for name, settings in learners.items():
+        saved = record.setdefault("settings", {}).get(name)
+        if saved is not None and saved != json.loads(json.dumps(asdict(settings))):
+            raise SystemExit(f"learner {name!r}: its settings differ from those in {path}; use another --out")
+        record["settings"][name] = asdict(settings)
+    if record.get("episodes", args.episodes) != args.episodes or \
+            record.get("episodes_per_material", args.episodes_per_material) != args.episodes_per_material:
+        raise SystemExit(f"{path} holds another budget or E; use another --out")
+    record.update(episodes=args.episodes, episodes_per_material=args.episodes_per_material,
+                  evaluation_seed=EVALUATION_SEED,
+                  designs=list(dict.fromkeys([*record.get("designs", []), *designs])),
+                  learners=list(dict.fromkeys([*record.get("learners", []), *learners])),
+                  command="python scripts/learning_run.py " + " ".join(
+                      f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if v is not None))
+
+    def save() -> None:
         atomic_write_json(path, record)
-    for budget in stages:
-        entry = record["stages"].get(str(budget))
-        if entry is None:
-            start = time.monotonic()
-            run.train(budget)
-            trained = time.monotonic() - start
-            start = time.monotonic()
-            entry = {"train_seconds": round(trained, 1), "low": _summary(
-                evaluate(run.controller(), args.design, "low", **protocol), time.monotonic() - start)}
-            print(f"{budget} episodes: L = {entry['low']['score_mg']:.2f} mg (baseline "
-                  f"{record['baseline']['score_mg']:.2f} mg)", flush=True)
-        if args.high and budget == stages[-1] and "high" not in entry:
-            if run.episodes != budget:
-                raise SystemExit(f"{run.folder} has {run.episodes} episodes, not {budget}: stage {budget} is gone")
-            start = time.monotonic()
-            entry["high"] = _summary(evaluate(run.controller(), args.design, "high", **protocol),
-                                     time.monotonic() - start)
-        record["stages"][str(budget)] = entry
-        atomic_write_json(path, record)
-        plot(record, run.folder / "curve.csv", args.out / "learning.png")
-    if args.high and "baseline_high" not in record:
-        start = time.monotonic()
-        record["baseline_high"] = _summary(evaluate(ScriptedController(), args.design, "high", **protocol),
-                                           time.monotonic() - start)
-        atomic_write_json(path, record)
+        plot(record, args.out / "curves.png")
+        atomic_write_text(args.out / "table.md", table(record))
+
+    pending: dict[str, tuple[Any, ...]] = {}
+    for design in designs:
+        for label, gains in (("baseline", None), ("tuned baseline", _tuned_gains(args.gains, design))):
+            if (label == "baseline" or gains is not None) and f"{label}/{design}" not in record["baselines"]:
+                pending[f"{label}/{design}"] = (baseline_job, gains, design, args.episodes_per_material)
+    for seed in seeds:  # seed-major: an interrupted experiment has every learner at the same seeds
+        for design in designs:
+            for name, settings in learners.items():
+                key = f"{name}/{design}/{seed}"
+                if key not in record["jobs"]:
+                    pending[key] = (learner_job, str(args.out), name, asdict(settings), design, seed, args.episodes,
+                                    args.episodes_per_material)
+    print(f"{len(pending)} jobs to run, {args.workers} at a time: {', '.join(pending)}", flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(job[0], *job[1:]): key for key, job in pending.items()}
+        for future in as_completed(futures):
+            key = futures[future]
+            result = future.result()
+            (record["baselines"] if key.split("/")[0].endswith("baseline") else record["jobs"])[key] = result
+            save()
+            print(f"done {key}: L low {result['low']['score_mg']:.2f} mg, high {result['high']['score_mg']:.2f} mg",
+                  flush=True)
+    save()
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ import pytest
 from powder_codesign import ToolDesign
 from powder_codesign.cli.search import search_demo
 from powder_codesign.search import preset, run_grid
-from tests.search.conftest import TINY_SAC
+from tests.search.conftest import TINY_LEARNER
 from tests.sim.conftest import _bed_cache  # noqa: F401  (settled beds cached once per session)
 
 SALT = replace(preset("demo").task, materials=("salt",))
@@ -30,7 +30,7 @@ def demo_run(tmp_path_factory) -> tuple[Path, dict]:
 @pytest.fixture(scope="session")
 def grid_run(tmp_path_factory) -> Path:
     """A grid run of two designs, two seeds each, evaluated in both fidelities."""
-    config = replace(preset("demo"), task=SALT, eval_episodes=1, sac=TINY_SAC, grid_budget=4, grid_seeds=2,
+    config = replace(preset("demo"), task=SALT, eval_episodes=1, learner=TINY_LEARNER, grid_budget=4, grid_seeds=2,
                      grid_fidelities=("low", "high"))
     out = tmp_path_factory.mktemp("grid") / "grid"
     run_grid(config, out, designs=[ToolDesign.preset(name) for name in GRID_DESIGNS], log=lambda m: None)

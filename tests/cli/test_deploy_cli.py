@@ -13,7 +13,7 @@ import powder_codesign  # noqa: F401
 from powder_codesign.cli.common import run_cli
 from powder_codesign.cli.main import cli
 from powder_codesign.deploy import read_log
-from powder_codesign.train import SACSettings, TrainingRun
+from powder_codesign.train import LearnerSettings, TrainingRun
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -32,7 +32,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory):
     mp.setenv("POWDER_CODESIGN_CACHE", env["POWDER_CODESIGN_CACHE"])
     run_ = TrainingRun(root / "runs", "standard", seed=0, env_kwargs={"load_mg": (6.0, 8.0), "target_mg": 2.0,
                                                                       "materials": ["salt"]},
-                       settings=SACSettings(net_arch=(16, 16), batch_size=16, learning_starts_episodes=1))
+                       settings=LearnerSettings(net_arch=(16, 16), batch_size=16, learning_starts_episodes=1))
     run_.train(1, progress=False)
     yield run_, root, env
     mp.undo()

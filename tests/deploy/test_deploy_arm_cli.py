@@ -15,7 +15,7 @@ import pytest
 from powder_codesign.cli.common import run_cli
 from powder_codesign.cli.main import cli
 from powder_codesign.deploy import OnnxPolicy, SimulatedSartorius, export_policy, read_log
-from powder_codesign.train import SACSettings, TrainingRun
+from powder_codesign.train import LearnerSettings, TrainingRun
 from tests.deploy.fake_arms import LEVEL, URState, ur_calls
 
 pytestmark = pytest.mark.timeout(180)
@@ -38,7 +38,7 @@ def policy(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     mp.setenv("POWDER_CODESIGN_CACHE", str(root / "cache"))
     run = TrainingRun(root / "runs", "standard", seed=0, env_kwargs={"load_mg": (6.0, 8.0), "target_mg": 2.0,
                                                                      "materials": ["salt"]},
-                      settings=SACSettings(net_arch=(16, 16), batch_size=16, learning_starts_episodes=1))
+                      settings=LearnerSettings(net_arch=(16, 16), batch_size=16, learning_starts_episodes=1))
     run.train(1, progress=False)
     export_policy(run.folder, root / "policy.onnx")
     yield root / "policy.onnx"

@@ -20,12 +20,12 @@ from powder_codesign.deploy import OnnxPolicy, PolicyFileError, PolicyScaling, P
 from powder_codesign.deploy.onnx_policy import file_sha256, sidecar_path
 from powder_codesign.env import ENV_ID
 from powder_codesign.env.task import TaskConfig
-from powder_codesign.train import SACSettings, TrainingRun
+from powder_codesign.train import LearnerSettings, TrainingRun
 
 pytestmark = pytest.mark.timeout(120)
 
 SMALL = {"load_mg": (6.0, 8.0), "target_mg": 2.0, "materials": ["salt"]}
-TINY_NET = SACSettings(net_arch=(32, 32), batch_size=32, learning_starts_episodes=1)
+TINY_NET = LearnerSettings(net_arch=(32, 32), batch_size=32, learning_starts_episodes=1)
 POLICY_MODULE = Path(__file__).parents[2] / "src" / "powder_codesign" / "deploy" / "onnx_policy.py"
 
 

@@ -20,7 +20,7 @@ from powder_codesign.deploy.balance import BalanceError
 from powder_codesign.env.task import TaskConfig
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.search import Registry, SearchConfig
-from powder_codesign.train import CheckpointError, SACSettings, checkpoint
+from powder_codesign.train import CheckpointError, LearnerSettings, checkpoint
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 NUMBERS = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6))
@@ -87,7 +87,7 @@ def test_designs_are_valid_or_a_value_error(depth, width, spikes):
 
 SEARCH_FIELDS = ["b_min", "b_max", "eta", "n_seeds", "total_episodes", "use_similarity", "sigma", "phi",
                  "similarity_weights", "eval_episodes", "fidelity", "load_mg", "target_mg", "materials", "seed",
-                 "workers", "checkpoint_every", "grid_fidelities", "sac", "nope"]
+                 "workers", "checkpoint_every", "grid_fidelities", "learner", "sac", "nope"]
 
 
 @SETTINGS
@@ -100,10 +100,12 @@ def test_search_configs_are_valid_or_a_value_error(data):
 @SETTINGS
 @given(data=st.dictionaries(st.sampled_from(["net_arch", "learning_rate", "batch_size", "gradient_steps",
                                              "learning_starts_episodes", "gamma", "tau", "ent_coef",
-                                             "target_entropy", "torch_threads"]), VALUES, max_size=3))
-def test_sac_settings_are_valid_or_a_value_error(data):
+                                             "target_entropy", "torch_threads", "algorithm", "critic_dropout",
+                                             "critic_layer_norm", "n_quantiles", "top_quantiles_to_drop",
+                                             "n_critics", "n_envs"]), VALUES, max_size=3))
+def test_learner_settings_are_valid_or_a_value_error(data):
     try:
-        s = SACSettings(**data)
+        s = LearnerSettings(**data)
     except ValueError:
         return
     assert 0 < s.learning_rate < math.inf and 0 < s.gamma <= 1 and all(isinstance(n, int) for n in s.net_arch)

@@ -7,11 +7,11 @@ from dataclasses import replace
 import pytest
 
 from powder_codesign.search import Objective, preset
-from powder_codesign.train import SACSettings
+from powder_codesign.train import LearnerSettings
 
 SALT = replace(preset("demo").task, materials=("salt",))
 
-TINY_SAC = SACSettings(net_arch=(16, 16), batch_size=16, learning_starts_episodes=1)
+TINY_LEARNER = LearnerSettings(net_arch=(16, 16), batch_size=16, learning_starts_episodes=1)
 
 
 @pytest.fixture(autouse=True)
@@ -22,7 +22,7 @@ def _bed_cache(tmp_path, monkeypatch):
 @pytest.fixture
 def tiny():
     """Real training and evaluation at the smallest sizes."""
-    return replace(preset("demo"), task=SALT, eval_episodes=1, sac=TINY_SAC, challengers=200,
+    return replace(preset("demo"), task=SALT, eval_episodes=1, learner=TINY_LEARNER, challengers=200,
                    n_initial=4, min_trials=3)
 
 

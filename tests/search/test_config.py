@@ -19,20 +19,21 @@ def test_presets():
 
 def test_yaml_and_toml_files(tmp_path):
     y = tmp_path / "s.yaml"
-    y.write_text("preset: demo\nb_max: 27\nmaterials: [salt, sand]\nsac:\n  batch_size: 32\n")
+    y.write_text("preset: demo\nb_max: 27\nmaterials: [salt, sand]\nlearner:\n  batch_size: 32\n")
     config = SearchConfig.load(y)
-    assert config.b_max == 27 and config.task.materials == ("salt", "sand") and config.sac.batch_size == 32
-    assert config.sac.net_arch == preset("demo").sac.net_arch  # the rest of the preset's SAC settings stay
+    assert config.b_max == 27 and config.task.materials == ("salt", "sand") and config.learner.batch_size == 32
+    assert config.learner.net_arch == preset("demo").learner.net_arch  # the rest of the preset's learner settings stay
     t = tmp_path / "s.toml"
-    t.write_text("n_seeds = 3\nsigma = 0.9\nload_mg = [6, 8]\n[sac]\nnet_arch = [32, 32]\n")
+    t.write_text("n_seeds = 3\nsigma = 0.9\nload_mg = [6, 8]\n[sac]\nnet_arch = [32, 32]\n")  # the older name
     config = SearchConfig.load(t, base="demo")
-    assert (config.n_seeds, config.sigma, config.task.load_mg, config.sac.net_arch) == (3, 0.9, (6, 8), (32, 32))
+    assert (config.n_seeds, config.sigma, config.task.load_mg, config.learner.net_arch) == (3, 0.9, (6, 8), (32, 32))
     assert SearchConfig.from_dict(config.to_dict()) == config
 
 
 @pytest.mark.parametrize(("data", "message"), [
     ({"b_mn": 3}, r"unknown key\(s\) \['b_mn'\]"),
-    ({"sac": {"lr": 1}}, r"sac: unknown field\(s\) \['lr'\]"),
+    ({"learner": {"lr": 1}}, r"learner: unknown field\(s\) \['lr'\]"),
+    ({"learner": {"algorithm": "ppo"}}, "algorithm: 'ppo' is not known; allowed are sac, tqc, crossq"),
     ({"eta": 1}, "eta: 1 must be an integer ≥ 2"),
     ({"b_min": 10, "b_max": 9}, "b_max: 9 is below b_min"),
     ({"sigma": 1.5}, r"sigma: 1.5 is outside the allowed range \(0, 1\]"),

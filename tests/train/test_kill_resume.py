@@ -18,10 +18,10 @@ from tests.killing import kill_at_random_moments
 ROOT = Path(__file__).resolve().parents[2]
 TRAIN = """
 import sys
-from powder_codesign.train import SACSettings, TrainingRun
+from powder_codesign.train import LearnerSettings, TrainingRun
 run = TrainingRun(sys.argv[1], "standard", 3, checkpoint_every=1,
                   env_kwargs={"materials": ["salt", "sand", "sugar"], "target_mg": 2.0, "load_mg": (6.0, 8.0)},
-                  settings=SACSettings(net_arch=(16, 16), batch_size=16, learning_starts_episodes=2))
+                  settings=LearnerSettings(net_arch=(16, 16), batch_size=16, learning_starts_episodes=2))
 run.train(int(sys.argv[2]), progress=False)
 """
 EPISODES = 9

@@ -8,7 +8,7 @@ import pytest
 import powder_codesign  # noqa: F401
 from powder_codesign.train import (
     CheckpointError,
-    SACSettings,
+    LearnerSettings,
     ScriptedController,
     TrainingRun,
     checkpoint,
@@ -17,7 +17,7 @@ from powder_codesign.train import (
 )
 
 SMALL = {"load_mg": (6.0, 8.0), "target_mg": 2.0, "materials": ["salt"]}
-TINY_NET = SACSettings(net_arch=(32, 32), batch_size=32, learning_starts_episodes=1)
+TINY_NET = LearnerSettings(net_arch=(32, 32), batch_size=32, learning_starts_episodes=1)
 
 
 @pytest.fixture(autouse=True)
@@ -53,7 +53,7 @@ def test_resume_to_a_larger_budget_continues_the_same_run(tmp_path):
 def test_warm_start_copies_the_networks_and_starts_a_fresh_buffer(tmp_path):
     donor = TrainingRun(tmp_path, "standard", seed=0, env_kwargs=SMALL, settings=TINY_NET)
     donor.train(3, progress=False)
-    no_updates = SACSettings(net_arch=(32, 32), batch_size=32, learning_starts_episodes=10)
+    no_updates = LearnerSettings(net_arch=(32, 32), batch_size=32, learning_starts_episodes=10)
     run = TrainingRun(tmp_path, "config-2", seed=0, env_kwargs=SMALL, settings=no_updates)
     state = run.train(1, warm_start=donor, progress=False)
     assert state["warm_start"] == str(donor.folder) and state["transitions"] == 10
@@ -90,12 +90,13 @@ def test_evaluation_protocol_and_the_scripted_baseline():
                                               ("target_entropy", "low"), ("gradient_steps", 0)])
 def test_bad_sac_settings_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
-        SACSettings(**{field: value})
+        LearnerSettings(**{field: value})
 
 
 def test_entropy_settings_reach_the_sac_model(tmp_path):
-    fixed = TrainingRun(tmp_path, "standard", env_kwargs=SMALL, settings=SACSettings(net_arch=(16, 16), ent_coef=0.01))
+    fixed = TrainingRun(tmp_path, "standard", env_kwargs=SMALL,
+                        settings=LearnerSettings(net_arch=(16, 16), ent_coef=0.01))
     assert fixed._new_model(fixed.make_env()).ent_coef_tensor.item() == pytest.approx(0.01)
     learnt = TrainingRun(tmp_path, "standard", env_kwargs=SMALL,
-                         settings=SACSettings(net_arch=(16, 16), target_entropy=-6.0))
+                         settings=LearnerSettings(net_arch=(16, 16), target_entropy=-6.0))
     assert learnt._new_model(learnt.make_env()).target_entropy == -6.0

@@ -36,7 +36,7 @@ def _controller(run: RunData, record: TrialRecord):
     root = policy_root(run, record)
     if root is not None and record.seeds:
         policy = TrainingRun(root, record.tool, record.seeds[0], fidelity=run.config.fidelity,
-                             task=run.config.task, settings=run.config.sac)
+                             task=run.config.task, settings=run.config.learner)
         state = policy.state()
         if state is not None:
             return policy.controller(), f"SAC policy (seed {record.seeds[0]}, {state['episodes']} episodes)"

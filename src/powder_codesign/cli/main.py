@@ -32,7 +32,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
               "BOHB co-design search (SMAC3, Hyperband, n seeds per trial); progress on stderr."),
     "simulate": ("simulate", "simulate",
                 "Run the powder simulator through scripted actions; write the mass curve and an animation."),
-    "train": ("train", "train_command", "Train (or resume) SAC for one design and seed; progress and error on stderr."),
+    "train": ("train", "train_command",
+              "Train (or resume) a policy (SAC, TQC, CrossQ or DroQ) for one design and seed; progress on stderr."),
 }
 
 

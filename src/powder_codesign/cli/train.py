@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +23,8 @@ from powder_codesign.cli.common import (
 )
 from powder_codesign.env.task import DEFAULT_TARGET_MG, TaskConfig
 from powder_codesign.sim.loading import DEFAULT_FILL
-from powder_codesign.train import SACSettings, ScriptedController, TrainingRun, evaluate
+from powder_codesign.train import LearnerSettings, ScriptedController, TrainingRun, evaluate
+from powder_codesign.train.settings import field_names
 from powder_codesign.utils.config import from_mapping
 from powder_codesign.utils.io import atomic_write_json, atomic_write_text, writable_folder
 
@@ -64,22 +66,28 @@ def _number(text: str) -> int | float | str:
     return text
 
 
-def sac_settings(pairs: tuple[str, ...]) -> SACSettings:
-    """SACSettings from ``NAME=VALUE`` pairs over the defaults (``net_arch=128,128``; numbers or ``auto``)."""
-    values: dict[str, Any] = {}
+def _flag(text: str) -> int | float | str | bool:
+    lowered = text.strip().lower()
+    return {"true": True, "false": False}.get(lowered, _number(text))
+
+
+def learner_settings(pairs: tuple[str, ...], config: Path | None = None) -> LearnerSettings:
+    """LearnerSettings from a YAML/TOML file (*config*) and ``NAME=VALUE`` pairs over it (``net_arch=128,128``;
+    numbers, ``true``/``false``, ``auto`` or an algorithm's name)."""
+    values: dict[str, Any] = {} if config is None else asdict(LearnerSettings.load(config))
     for pair in pairs:
         name, sep, text = pair.partition("=")
         if not sep or not name:
-            raise click.BadParameter(f"{pair!r} must be NAME=VALUE", param_hint="--sac")
+            raise click.BadParameter(f"{pair!r} must be NAME=VALUE", param_hint="--learner")
         try:
-            values[name] = (tuple(int(v) for v in text.split(",")) if name == "net_arch" else _number(text))
+            values[name] = (tuple(int(v) for v in text.split(",")) if name == "net_arch" else _flag(text))
         except ValueError:
             raise click.BadParameter(f"net_arch: {text!r} must be comma-separated layer widths",
-                                     param_hint="--sac") from None
+                                     param_hint="--learner") from None
     try:
-        return from_mapping(SACSettings, values, "sac")
+        return from_mapping(LearnerSettings, values, "learner")
     except ValueError as error:
-        raise click.BadParameter(str(error), param_hint="--sac") from None
+        raise click.BadParameter(str(error), param_hint="--learner") from None
 
 
 def env_options(func):
@@ -97,20 +105,24 @@ def env_options(func):
 @fidelity_option("Training fidelity.")
 @click.option("--warm-start", "warm_start", type=click.Path(exists=True, file_okay=False, path_type=Path),
               default=None, help="Folder of a trained run whose networks start this one.")
-@click.option("--checkpoint-every", type=click.IntRange(min=1), default=5, show_default=True,
-              help="Episodes between checkpoints.")
-@click.option("--sac", "sac", multiple=True, metavar="NAME=VALUE",
-              help="A SAC setting (repeatable): net_arch, learning_rate, batch_size, gradient_steps, "
-                   "learning_starts_episodes, gamma, tau, ent_coef, target_entropy, torch_threads; e.g. "
-                   "--sac ent_coef=0.01 --sac net_arch=128,128. A resumed run must be given the same.")
+@click.option("--checkpoint-every", type=click.IntRange(min=1), default=None,
+              help="Episodes between checkpoints (default 5, rounded up to a multiple of n_envs).")
+@click.option("--learner-config", "config", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              default=None,
+              help="A YAML or TOML file of learner settings (the names below, at the top level or under "
+                   "'learner:', e.g. configs/learners/tqc.yaml); --learner pairs override it.")
+@click.option("--learner", "--sac", "learner", multiple=True, metavar="NAME=VALUE",
+              help=f"A learner setting (repeatable): {', '.join(field_names())}; e.g. --learner algorithm=tqc "
+                   "--learner gradient_steps=4 --learner net_arch=128,128 (docs/train.md). A resumed run must be "
+                   "given the same.")
 @env_options
 @JSON_OPTION
-def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, warm_start, checkpoint_every, sac,
-                  materials, target_mg, load_mg, as_json) -> None:
-    """Train (or resume) SAC for one design and seed; progress and error on stderr."""
+def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, warm_start, checkpoint_every, config,
+                  learner, materials, target_mg, load_mg, as_json) -> None:
+    """Train (or resume) a policy (SAC, TQC, CrossQ or DroQ) for one design and seed; progress on stderr."""
     design = resolve_design(preset, depth, width, spikes)
     task = task_from_options(materials, target_mg, load_mg)
-    run = TrainingRun(out, design, seed, fidelity=fidelity, task=task, settings=sac_settings(sac),
+    run = TrainingRun(out, design, seed, fidelity=fidelity, task=task, settings=learner_settings(learner, config),
                       checkpoint_every=checkpoint_every)
     donor = None
     if warm_start is not None:

@@ -1,4 +1,4 @@
-"""Search configuration (SPEC §5): budgets, seeds, similarity, evaluation, environment and SAC settings.
+"""Search configuration (SPEC §5): budgets, seeds, similarity, evaluation, environment and learner settings.
 
 Loaded from YAML or TOML; unknown keys are errors. Presets: ``demo`` (minutes on a laptop) and ``paper``
 (the paper's settings, §5.2).
@@ -12,14 +12,12 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from powder_codesign.env.task import IN_DISTRIBUTION, TaskConfig
 from powder_codesign.errors import InputError
 from powder_codesign.morphology.similarity import check_weights
 from powder_codesign.sim.config import FIDELITY_NAMES, Fidelity, SimConfig
-from powder_codesign.train import SACSettings
-from powder_codesign.utils.config import from_mapping
+from powder_codesign.train.settings import LearnerSettings
+from powder_codesign.utils.config import read_file
 
 FIDELITIES = FIDELITY_NAMES
 #: Keys of files written before the task was one mapping: folded into ``task``.
@@ -60,7 +58,8 @@ class SearchConfig:
     :param task: the weighing task every design is trained and evaluated on (:class:`TaskConfig`; in a
         file, a mapping of its fields: ``task: {target_mg: 15, materials: [sand, salt]}``; the older
         top-level ``target_mg``, ``load_mg`` and ``materials`` keys are read into it).
-    :param sac: SAC hyperparameters.
+    :param learner: the inner loop's algorithm and hyperparameters (:class:`LearnerSettings`; files written
+        before it was named so call it ``sac``).
     :param seed: seed of the optimiser (SAC seeds are ``seed … seed + n_seeds − 1``, evaluations use it too).
     :param workers: trials in flight: 1 runs them one after another in this process, N > 1 on N local Dask
         worker processes (one thread each); with a Dask scheduler it must stay 1.
@@ -87,7 +86,7 @@ class SearchConfig:
     eval_episodes: int = 10
     fidelity: str = Fidelity.LOW.value
     task: TaskConfig = field(default_factory=TaskConfig)
-    sac: SACSettings = field(default_factory=SACSettings)
+    learner: LearnerSettings = field(default_factory=LearnerSettings)
     seed: int = 0
     workers: int = 1
     checkpoint_every: int = 5
@@ -111,8 +110,8 @@ class SearchConfig:
         weights = _tuple(self.similarity_weights, "similarity_weights", (int, float))
         object.__setattr__(self, "similarity_weights", tuple(float(w) for w in weights))  # type: ignore[union-attr]
         object.__setattr__(self, "grid_fidelities", _tuple(self.grid_fidelities, "grid_fidelities", str))
-        if isinstance(self.sac, dict):
-            object.__setattr__(self, "sac", _sac(self.sac))
+        if isinstance(self.learner, dict):
+            object.__setattr__(self, "learner", LearnerSettings.from_dict(self.learner))
         for name in ("b_min", "b_max", "eta", "n_seeds", "total_episodes", "eval_episodes", "workers",
                      "checkpoint_every", "min_trials", "retrain_after", "challengers", "grid_seeds"):
             _check_int(name, getattr(self, name), 2 if name == "eta" else 1)
@@ -172,6 +171,8 @@ class SearchConfig:
         data = dict(data)
         base = preset(data.pop("preset")) if "preset" in data else cls()
         allowed = {f.name for f in fields(cls)}
+        if "sac" in data and "learner" not in data:  # its name before other algorithms were offered
+            data["learner"] = data.pop("sac")
         unknown = set(data) - allowed - set(TASK_KEYS)
         if unknown:
             raise InputError(f"{section}: unknown key(s) {sorted(unknown)}; allowed are {sorted(allowed | {'preset'})}")
@@ -183,11 +184,11 @@ class SearchConfig:
             data.pop(k, None)
         if task:
             data["task"] = TaskConfig.from_dict({**base.task.to_dict(), **task}, f"{section}.task")
-        if "sac" in data:
-            sac = data["sac"]
-            if not isinstance(sac, dict):
-                raise InputError(f"{section}.sac: expected a mapping, got {type(sac).__name__}")
-            data["sac"] = _sac({**asdict(base.sac), **sac}, f"{section}.sac")
+        if "learner" in data:
+            learner = data["learner"]
+            if not isinstance(learner, dict):
+                raise InputError(f"{section}.learner: expected a mapping, got {type(learner).__name__}")
+            data["learner"] = LearnerSettings.from_dict({**asdict(base.learner), **learner}, f"{section}.learner")
         return replace(base, **data)
 
     @classmethod
@@ -206,32 +207,6 @@ class SearchConfig:
         return sorted(k for k in a if a[k] != b[k] and k not in RESUMABLE_FIELDS)
 
 
-def read_file(path: str | Path) -> dict[str, Any]:
-    """The mapping a YAML or TOML settings file holds."""
-    path = Path(path)
-    text = path.read_text()
-    if path.suffix == ".toml":
-        try:
-            import tomllib  # Python ≥ 3.11
-        except ImportError:  # pragma: no cover
-            raise InputError(f"{path}: TOML needs Python ≥ 3.11 here; use YAML instead") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"{path}: not valid TOML ({exc})") from None
-    elif path.suffix in (".yaml", ".yml"):
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise InputError(f"{path}: not valid YAML ({exc})".replace("\n", " ")) from None
-        data = {} if data is None else data
-    else:
-        raise InputError(f"config: {str(path)!r} has suffix {path.suffix!r}; allowed are .yaml, .yml, .toml")
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: expected a mapping of settings, got {type(data).__name__}")
-    return data
-
-
 def _check_materials(materials: tuple[Any, ...]) -> None:
     """Every material must be in the library: otherwise every trial would crash and the search spend its
     budget on nothing."""
@@ -248,14 +223,7 @@ def _check_int(name: str, value: Any, minimum: int) -> None:
         raise InputError(f"{name}: {value!r} must be an integer ≥ {minimum}")
 
 
-def _sac(data: dict[str, Any], section: str = "sac") -> SACSettings:
-    data = dict(data)
-    if "net_arch" in data:
-        data["net_arch"] = tuple(data["net_arch"])
-    return from_mapping(SACSettings, data, section)
-
-
-DEMO_SAC = SACSettings(net_arch=(64, 64), batch_size=64, learning_starts_episodes=1)
+DEMO_LEARNER = LearnerSettings(net_arch=(64, 64), batch_size=64, learning_starts_episodes=1)
 
 
 def preset(name: str) -> SearchConfig:
@@ -264,7 +232,7 @@ def preset(name: str) -> SearchConfig:
         return SearchConfig()
     if name == "demo":
         return SearchConfig(b_min=1, b_max=9, eta=3, n_seeds=1, total_episodes=120, use_similarity=True,
-                            eval_episodes=2, task=TaskConfig(load_mg=(6.0, 8.0), target_mg=2.0), sac=DEMO_SAC,
+                            eval_episodes=2, task=TaskConfig(load_mg=(6.0, 8.0), target_mg=2.0), learner=DEMO_LEARNER,
                             checkpoint_every=10, min_trials=4, challengers=1000, n_initial=6,
                             grid_seeds=1, grid_fidelities=(Fidelity.LOW.value,), grid_warm_start=False)
     raise InputError(f"preset: {name!r} is not a search preset; allowed are {', '.join(PRESET_NAMES)}")

@@ -196,7 +196,7 @@ class Objective:
 
     def training_run(self, root: Path, design: ToolDesign, seed: int) -> TrainingRun:
         return TrainingRun(root, design, seed, fidelity=self.config.fidelity, task=self.config.task,
-                           settings=self.config.sac, checkpoint_every=self.config.checkpoint_every)
+                           settings=self.config.learner, checkpoint_every=self.config.checkpoint_every)
 
     def _train(self, design: ToolDesign, seed: int, i: int, plan: Plan) -> TrainingRun:
         run = self.training_run(self.policies / plan.lineage, design, seed)

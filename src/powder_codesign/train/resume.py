@@ -2,8 +2,9 @@
 and loading that needs no unpickling:
 
 - the random streams: PyTorch's, NumPy's and Python's global generators (SB3 samples actions and
-  minibatches from them), the action space's (random actions before learning starts) and the environment's
-  as it was when the pending episode was drawn (``rng.json``);
+  minibatches from them), the action space's (random actions before learning starts) and each environment's
+  as it was when its pending episode was drawn (``rng.json``; one state, or a list of them for several
+  environments);
 - the replay buffer's filled part as plain arrays (``replay_buffer.npz``, read with ``allow_pickle=False``);
 - the networks and optimisers from SB3's ``model.zip`` through ``torch.load(weights_only=True)`` (SB3's own
   loader without its data part, which is cloudpickle), and SB3's counters from the checkpoint's state.
@@ -25,11 +26,6 @@ BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "don
 COUNTERS = ("num_timesteps", "_n_updates", "_episode_num")
 
 
-def inner_env(model: Any) -> Any:
-    """The weighing environment inside the model's vectorised, monitored env."""
-    return model.env.envs[0].unwrapped
-
-
 def rng_state(model: Any) -> dict[str, Any]:
     """Every random stream the next episode and update draw from (JSON-ready)."""
     import torch
@@ -41,7 +37,7 @@ def rng_state(model: Any) -> dict[str, Any]:
         "numpy": [name, keys.tolist(), int(pos), int(has_gauss), float(cached)],
         "python": [version, list(internal), gauss],
         "action_space": model.action_space.np_random.bit_generator.state,
-        "episode": inner_env(model).episode_rng_state,
+        "episode": _episode_states(model),
     }
 
 
@@ -56,12 +52,22 @@ def restore_rng(model: Any, state: dict[str, Any]) -> None:
         version, internal, gauss = state["python"]
         random.setstate((version, tuple(internal), gauss))
         model.action_space.np_random.bit_generator.state = state["action_space"]
-        inner_env(model).replay_episode(state["episode"])
+        episodes = state["episode"] if isinstance(state["episode"], list) else [state["episode"]]
+        if len(episodes) != model.env.num_envs:
+            raise ValueError(f"{len(episodes)} environment states for {model.env.num_envs} environments")
+        for index, episode in enumerate(episodes):
+            model.env.env_method("replay_episode", episode, indices=[index])
     except (KeyError, TypeError, ValueError, RuntimeError) as exc:
         raise InputError(f"rng: the saved random state is malformed ({type(exc).__name__}: {exc})") from None
     model.env._reset_seeds()  # the next reset continues the stream instead of reseeding it
     model._last_obs = model.env.reset()
     model._last_episode_starts = np.ones((model.env.num_envs,), dtype=bool)
+
+
+def _episode_states(model: Any) -> dict[str, Any] | list[dict[str, Any]]:
+    """The random state each environment drew its pending episode from (a single one for one environment)."""
+    states = model.env.get_attr("episode_rng_state")
+    return states[0] if len(states) == 1 else states
 
 
 def write_rng(path: Path, model: Any) -> None:

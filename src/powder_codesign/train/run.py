@@ -1,5 +1,5 @@
-"""A training run: SAC on one design and seed, checkpointed atomically, resumable to a larger budget and
-warm-startable from another design's policy (SPEC §4).
+"""A training run: an off-policy learner (SAC by default) on one design and seed, checkpointed atomically,
+resumable to a larger budget and warm-startable from another design's policy (SPEC §4).
 
 Folder layout (``<root>/<design key>/seed-<seed>/``): ``checkpoint.json`` (the manifest: hashes, the run's
 state and which folder of ``checkpoints/`` holds the checkpoint; switched in one rename), and in that folder
@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import io
 import json
-import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -33,80 +33,11 @@ from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim.config import Fidelity
 from powder_codesign.train import checkpoint, resume
 from powder_codesign.train.checkpoint import CheckpointError
+from powder_codesign.train.settings import LearnerSettings
 from powder_codesign.utils.log import stderr_log
 
-
-@dataclass(frozen=True)
-class SACSettings:
-    """SAC hyperparameters (Stable-Baselines3 names; defaults are SB3's except where noted: the entropy
-    coefficient and the random-action start).
-
-    :param net_arch: hidden layers of actor and critics.
-    :param learning_rate: Adam step size.
-    :param batch_size: minibatch size.
-    :param gradient_steps: gradient steps per environment step.
-    :param learning_starts_episodes: random-action episodes before learning starts (SB3: 100 steps).
-    :param gamma: discount.
-    :param tau: target-network averaging.
-    :param ent_coef: entropy coefficient α: a number (fixed) or ``"auto"`` (learnt; ``"auto_0.1"`` starts
-        it at 0.1), as in SB3. Default 0.01, not SB3's ``"auto"``: with a learnt α the returns (at most 1
-        per episode) are dwarfed by the entropy bonus, and the policy learns to stay level, where its
-        pitch actions are clipped and cost nothing, and dispense nothing (measured: Q ≈ 6.7 at the start
-        state after 100 episodes; with α = 0.01, Q ≈ 0.9 and the policy doses; scripts/learning_run.py).
-    :param target_entropy: the entropy the learnt α aims at: ``"auto"`` (−2, SB3's −dim(A)) or a number.
-    :param torch_threads: PyTorch CPU threads (1: reproducible and, at these sizes, fastest).
-    """
-
-    net_arch: tuple[int, ...] = (256, 256)
-    learning_rate: float = 3e-4
-    batch_size: int = 256
-    gradient_steps: int = 1
-    learning_starts_episodes: int = 10
-    gamma: float = 0.99
-    tau: float = 0.005
-    ent_coef: float | str = 0.01
-    target_entropy: float | str = "auto"
-    torch_threads: int = 1
-
-    def __post_init__(self) -> None:
-        if isinstance(self.net_arch, (str, bytes)) or not isinstance(self.net_arch, (list, tuple)) \
-                or not self.net_arch or not all(_is_int(n) and n >= 1 for n in self.net_arch):
-            raise InputError(f"net_arch: {self.net_arch!r} must be positive integer layer widths, e.g. (256, 256)")
-        object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
-        for name in ("batch_size", "gradient_steps", "torch_threads", "learning_starts_episodes"):
-            value, low = getattr(self, name), 0 if name == "learning_starts_episodes" else 1
-            if not (_is_int(value) and value >= low):
-                raise InputError(f"{name}: {value!r} must be an integer ≥ {low}")
-        for name, low, high in (("learning_rate", 0.0, math.inf), ("gamma", 0.0, 1.0), ("tau", 0.0, 1.0)):
-            value = getattr(self, name)
-            if not (_is_number(value) and low < value <= high and math.isfinite(value)):
-                raise InputError(f"{name}: {value!r} must be a number in ({low:g}, {high:g}]")
-        if isinstance(self.ent_coef, str):
-            head, _, start = self.ent_coef.partition("_")
-            if head != "auto" or (start and not _is_positive_number(start)):
-                raise InputError(f"ent_coef: {self.ent_coef!r} must be a positive number, 'auto' or 'auto_<start>'")
-        elif not (_is_number(self.ent_coef) and 0 < self.ent_coef < math.inf):
-            raise InputError(f"ent_coef: {self.ent_coef!r} must be a positive number, 'auto' or 'auto_<start>'")
-        if isinstance(self.target_entropy, str):
-            if self.target_entropy != "auto":
-                raise InputError(f"target_entropy: {self.target_entropy!r} must be a finite number or 'auto'")
-        elif not (_is_number(self.target_entropy) and math.isfinite(self.target_entropy)):
-            raise InputError(f"target_entropy: {self.target_entropy!r} must be a finite number or 'auto'")
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-
-
-def _is_positive_number(text: str) -> bool:
-    try:
-        return 0 < float(text) < math.inf
-    except ValueError:
-        return False
+#: Episodes between checkpoints unless told (rounded up to a multiple of the environments stepped together).
+DEFAULT_CHECKPOINT_EVERY = 5
 
 
 @dataclass
@@ -147,22 +78,23 @@ def _callback(progress: _Progress, label: str, show: bool, on_episode: Callable[
 
 
 class TrainingRun:
-    """SAC for one (design, seed).
+    """An off-policy learner (:class:`LearnerSettings`: SAC, TQC, CrossQ or DroQ) for one (design, seed).
 
     :param root: folder of all runs; this run lives in ``root/<design key>/seed-<seed>``.
     :param design: the tool.
     :param seed: seed of the networks, the environment and the exploration.
     :param fidelity: environment fidelity used for training (a :class:`Fidelity` or its name).
     :param task: the weighing task (default: :class:`TaskConfig`'s defaults); an episode is its ``steps``.
-    :param settings: SAC hyperparameters.
-    :param checkpoint_every: episodes between checkpoints.
+    :param settings: the algorithm and its hyperparameters.
+    :param checkpoint_every: episodes between checkpoints, a multiple of ``settings.n_envs`` (default: 5 rounded
+        up to one).
     :param env_kwargs: more ``gymnasium.make`` arguments (``threads``); for older callers also, instead of
         *task*, its fields (``materials``, ``target_mg``, ``fill``, ``load_mg``).
     """
 
     def __init__(self, root: str | Path, design: ToolDesign | str, seed: int = 0,
                  fidelity: str | Fidelity = Fidelity.LOW, task: TaskConfig | None = None,
-                 settings: SACSettings | None = None, checkpoint_every: int = 5,
+                 settings: LearnerSettings | None = None, checkpoint_every: int | None = None,
                  env_kwargs: dict[str, Any] | None = None):
         self.design = ToolDesign.preset(design) if isinstance(design, str) else design
         self.seed = int(seed)
@@ -176,9 +108,12 @@ class TrainingRun:
         self.task = task if task is not None else TaskConfig.from_dict(loose, "env_kwargs")
         #: other ``gymnasium.make`` arguments (``threads``), not part of the task
         self.env_kwargs = {k: v for k, v in (env_kwargs or {}).items() if k not in task_fields}
-        self.settings = settings or SACSettings()
-        if checkpoint_every < 1:
-            raise InputError(f"checkpoint_every: {checkpoint_every} must be ≥ 1")
+        self.settings = settings or LearnerSettings()
+        if checkpoint_every is None:
+            checkpoint_every = -(-DEFAULT_CHECKPOINT_EVERY // self.settings.n_envs) * self.settings.n_envs
+        if checkpoint_every < 1 or checkpoint_every % self.settings.n_envs:
+            raise InputError(f"checkpoint_every: {checkpoint_every} must be a positive multiple of n_envs "
+                             f"({self.settings.n_envs})")
         self.checkpoint_every = checkpoint_every
 
     @classmethod
@@ -202,8 +137,8 @@ class TrainingRun:
             task = TaskConfig.from_dict(state["task"]) if "task" in state else None
             run = cls(folder.parent.parent, ToolDesign.from_dict(state["design"]), state["seed"],
                       fidelity=state["fidelity"], task=task, env_kwargs=state.get("env_kwargs"),
-                      settings=SACSettings(**{k: tuple(v) if k == "net_arch" else v
-                                              for k, v in state.get("settings", {}).items()}))
+                      settings=LearnerSettings.from_dict(state.get("settings", {}), "settings"),
+                      checkpoint_every=state.get("checkpoint_every"))
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise InputError(f"{name}: {folder / checkpoint.MANIFEST} does not describe a training run "
                              f"({type(exc).__name__}: {exc})") from None
@@ -222,21 +157,26 @@ class TrainingRun:
 
     def make_env(self, **kwargs: Any) -> gym.Env:
         """The training environment (*kwargs*: more ``gymnasium.make`` arguments, e.g. ``render_mode``)."""
-        return gym.make(ENV_ID, design=self.design, fidelity=self.fidelity, task=self.task,
-                        **{**self.env_kwargs, **kwargs})
+        return _make_env(self.design, self.fidelity, self.task, {**self.env_kwargs, **kwargs})
 
-    def _new_model(self, env: gym.Env):
-        from stable_baselines3 import SAC
+    def make_training_env(self) -> Any:
+        """The environments training steps: the env itself for one, else ``n_envs`` of them, each in its own
+        process (SB3's ``SubprocVecEnv``; environment *i* is seeded ``seed + i`` by the model)."""
+        if self.settings.n_envs == 1:
+            return self.make_env()
+        from stable_baselines3.common.env_util import make_vec_env
+        from stable_baselines3.common.vec_env import SubprocVecEnv
 
-        s = self.settings
-        return SAC("MlpPolicy", env, learning_rate=s.learning_rate, batch_size=s.batch_size,
-                   gradient_steps=s.gradient_steps, learning_starts=s.learning_starts_episodes * self.task.steps,
-                   gamma=s.gamma, tau=s.tau, ent_coef=s.ent_coef, target_entropy=s.target_entropy,
-                   policy_kwargs={"net_arch": list(s.net_arch)}, seed=self.seed,
-                   device="cpu", tensorboard_log=str(self.folder / "tb"), verbose=0)
+        factory = functools.partial(_make_env, self.design, self.fidelity, self.task, self.env_kwargs)
+        return make_vec_env(factory, n_envs=self.settings.n_envs, vec_env_cls=SubprocVecEnv)
 
-    def load_model(self, env: gym.Env | None = None):
-        """The checkpointed SAC model (verified against the manifest), its weights read without unpickling
+    def _new_model(self, env: Any):
+        from powder_codesign.train.learners import make_model
+
+        return make_model(self.settings, env, self.seed, self.task.steps, str(self.folder / "tb"))
+
+    def load_model(self, env: Any = None):
+        """The checkpointed model (verified against the manifest), its weights read without unpickling
         (``torch.load(weights_only=True)``); a damaged or mismatched file is a ``CheckpointError``."""
         if self.state() is None:
             raise CheckpointError(f"{self.folder}: no checkpoint to load")
@@ -245,8 +185,8 @@ class TrainingRun:
         try:
             resume.load_weights(model, path)
         except Exception as exc:
-            raise CheckpointError(f"{path}: not loadable as this run's SAC weights ({type(exc).__name__}: "
-                                  f"{' '.join(str(exc).split())[:300]})") from None
+            raise CheckpointError(f"{path}: not loadable as this run's {self.settings.algorithm} weights "
+                                  f"({type(exc).__name__}: {' '.join(str(exc).split())[:300]})") from None
         return model
 
     def controller(self) -> Callable[[np.ndarray], np.ndarray]:
@@ -255,6 +195,14 @@ class TrainingRun:
         return lambda obs: model.predict(obs, deterministic=True)[0]
 
     # ------------------------------------------------------------------------------ training
+    def _check_donor(self, donor: TrainingRun) -> None:
+        """A warm start copies networks: the donor's must have this run's shape."""
+        for name in ("algorithm", "net_arch", "n_critics", "n_quantiles", "critic_dropout", "critic_layer_norm"):
+            if getattr(donor.settings, name) != getattr(self.settings, name):
+                raise InputError(f"warm_start: {donor.folder} was trained with {name} "
+                                 f"{getattr(donor.settings, name)!r}, this run has {getattr(self.settings, name)!r}; "
+                                 f"a warm start copies networks of the same shape")
+
     def _save(self, model, progress: _Progress, budget: int, warm_start: str | None) -> None:
         self.folder.mkdir(parents=True, exist_ok=True)
         files = checkpoint.new_folder(self.folder, f"episode-{progress.episodes:06d}")
@@ -268,9 +216,10 @@ class TrainingRun:
         (files / "curve.csv").write_text(text.getvalue(), encoding="utf-8")
         state = {
             "design": self.design.to_dict(), "key": self.design.key, "seed": self.seed, "fidelity": self.fidelity.value,
-            "episodes": progress.episodes, "transitions": int(model.replay_buffer.size()),
+            "episodes": progress.episodes, "transitions": int(model.replay_buffer.size() * model.replay_buffer.n_envs),
             "timesteps": int(model.num_timesteps), "budget": budget, "warm_start": warm_start,
             "settings": asdict(self.settings), "task": self.task.to_dict(), "env_kwargs": self.env_kwargs,
+            "checkpoint_every": self.checkpoint_every,
             "sb3": resume.counters(model),
         }
         checkpoint.commit(self.folder, files, state)
@@ -280,7 +229,7 @@ class TrainingRun:
         with open(path, newline="") as fh:
             return [(int(r["episode"]), r["material"], float(r["error_mg"])) for r in csv.DictReader(fh)]
 
-    def _resume_model(self, env: gym.Env, state: dict[str, Any]):
+    def _resume_model(self, env: Any, state: dict[str, Any]):
         """The model, replay buffer and random streams of the checkpoint, ready to go on training."""
         where = checkpoint.location(self.folder)
         if not (where / "replay_buffer.npz").exists():  # a checkpoint of the older layout: SB3's own loaders
@@ -299,7 +248,7 @@ class TrainingRun:
         return model
 
     def _check_settings(self, state: dict[str, Any]) -> None:
-        """A resumed run keeps its SAC settings (SB3 restores them from the checkpoint) and its task: others
+        """A resumed run keeps its learner settings (SB3 restores them from the checkpoint) and its task: others
         are an error."""
         saved = state.get("settings") or {}  # none in a checkpoint from before settings were kept
         wanted = json.loads(json.dumps(asdict(self.settings)))
@@ -315,20 +264,31 @@ class TrainingRun:
                              f"resume with the same task or train into another folder")
 
     def train(self, budget_episodes: int, warm_start: TrainingRun | None = None, progress: bool = True,
-              on_episode: Callable[[int, float], None] | None = None) -> dict[str, Any]:
+              on_episode: Callable[[int, float], None] | None = None, callbacks: Any = None) -> dict[str, Any]:
         """Train until *budget_episodes* episodes in all, resuming from the checkpoint if there is one.
 
+        :param budget_episodes: episodes in all (a multiple of ``settings.n_envs``).
         :param warm_start: a trained run (usually of a similar design) whose networks start this one (only
-            for a run without a checkpoint; its replay buffer is not copied).
+            for a run without a checkpoint; its replay buffer is not copied; same algorithm and widths).
         :param progress: log a line every 10 episodes.
         :param on_episode: called after each episode with the episodes done and the mean final error of the
             last 20 (mg): for a progress bar.
+        :param callbacks: more SB3 callbacks (one ``BaseCallback`` or a list), called after the run's own
+            bookkeeping on every environment step; one that returns ``False`` stops training after the next
+            checkpoint.
         :returns: the checkpoint state.
         """
         import torch
+        from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
-        if not (isinstance(budget_episodes, int) and budget_episodes >= 1):
-            raise InputError(f"budget_episodes: {budget_episodes!r} must be an integer ≥ 1")
+        n_envs = self.settings.n_envs
+        if not (isinstance(budget_episodes, int) and budget_episodes >= 1 and budget_episodes % n_envs == 0):
+            raise InputError(f"budget_episodes: {budget_episodes!r} must be a positive multiple of n_envs ({n_envs})")
+        extra = [] if callbacks is None else list(callbacks) if isinstance(callbacks, (list, tuple)) else [callbacks]
+        if not all(isinstance(c, BaseCallback) for c in extra):
+            raise InputError(f"callbacks: {callbacks!r} must be a stable_baselines3 BaseCallback or a list of them")
+        if warm_start is not None:
+            self._check_donor(warm_start)
         torch.set_num_threads(self.settings.torch_threads)
         state = self.state()
         if state is not None:
@@ -338,7 +298,7 @@ class TrainingRun:
                                  f"this run already has ({self.folder})")
             if state["episodes"] == budget_episodes:
                 return state
-        env = self.make_env()
+        env = self.make_training_env()
         if state is not None:
             model = self._resume_model(env, state)
             done = _Progress(int(state["episodes"]), budget_episodes, self._read_curve())
@@ -352,17 +312,24 @@ class TrainingRun:
                 source = str(warm_start.folder)
             done = _Progress(0, budget_episodes)
         label = f"{self.design.key} seed {self.seed}"
-        callback = _callback(done, label, progress, on_episode)
+        callback = CallbackList([_callback(done, label, progress, on_episode), *extra])
         try:
             while done.episodes < budget_episodes:
                 chunk = min(self.checkpoint_every - done.episodes % self.checkpoint_every,
                             budget_episodes - done.episodes)
                 model.learn(total_timesteps=chunk * self.task.steps, callback=callback,
-                            reset_num_timesteps=False, tb_log_name="sac", progress_bar=False)
+                            reset_num_timesteps=False, tb_log_name=self.settings.algorithm, progress_bar=False)
                 self._save(model, done, budget_episodes, source)
+                if not all(c.continue_training for c in extra):  # a callback asked to stop
+                    break
         finally:
             env.close()
         return self.state()  # type: ignore[return-value]
+
+
+def _make_env(design: ToolDesign, fidelity: Fidelity, task: TaskConfig, env_kwargs: dict[str, Any]) -> gym.Env:
+    """One training environment (a module-level function: a subprocess unpickles it)."""
+    return gym.make(ENV_ID, design=design, fidelity=fidelity, task=task, **env_kwargs)
 
 
 def train(design: ToolDesign | str, budget_episodes: int, root: str | Path = "runs/train", seed: int = 0,

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import fields
+from pathlib import Path
 from typing import Any, TypeVar
+
+import yaml
 
 from powder_codesign.errors import InputError
 
@@ -26,3 +29,29 @@ def from_mapping(cls: type[T], data: Any, section: str, required: Iterable[str] 
     if missing:
         raise InputError(f"{section}: missing field(s) {missing}")
     return cls(**data)
+
+
+def read_file(path: str | Path) -> dict[str, Any]:
+    """The mapping a YAML or TOML settings file holds."""
+    path = Path(path)
+    text = path.read_text()
+    if path.suffix == ".toml":
+        try:
+            import tomllib  # Python ≥ 3.11
+        except ImportError:  # pragma: no cover
+            raise InputError(f"{path}: TOML needs Python ≥ 3.11 here; use YAML instead") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"{path}: not valid TOML ({exc})") from None
+    elif path.suffix in (".yaml", ".yml"):
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise InputError(f"{path}: not valid YAML ({exc})".replace("\n", " ")) from None
+        data = {} if data is None else data
+    else:
+        raise InputError(f"config: {str(path)!r} has suffix {path.suffix!r}; allowed are .yaml, .yml, .toml")
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: expected a mapping of settings, got {type(data).__name__}")
+    return data

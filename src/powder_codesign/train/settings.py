@@ -1,0 +1,151 @@
+"""The learner's settings: which off-policy algorithm trains the policy and its hyperparameters (SPEC §4)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from powder_codesign.errors import InputError
+from powder_codesign.utils.config import from_mapping, read_file
+
+#: The algorithms a run can train with: SAC (Stable-Baselines3, the paper's), TQC and CrossQ (sb3-contrib).
+ALGORITHMS = ("sac", "tqc", "crossq")
+
+
+@dataclass(frozen=True)
+class LearnerSettings:
+    """The learning algorithm and its hyperparameters (Stable-Baselines3 names; defaults are SB3's except where
+    noted: the entropy coefficient and the random-action start).
+
+    :param algorithm: ``sac`` (the paper's), ``tqc`` (truncated quantile critics, Kuznetsov et al. 2020) or
+        ``crossq`` (batch-normalised critics without target networks, Bhatt et al. 2024); SAC with
+        ``critic_dropout`` and ``critic_layer_norm`` is DroQ (Hiraoka et al. 2022).
+    :param net_arch: hidden layers of actor and critics.
+    :param learning_rate: Adam step size.
+    :param batch_size: minibatch size.
+    :param gradient_steps: gradient steps per environment step (per step of all environments together).
+    :param learning_starts_episodes: random-action episodes before learning starts (SB3: 100 steps).
+    :param gamma: discount.
+    :param tau: target-network averaging (not used by CrossQ, which has no target networks).
+    :param ent_coef: entropy coefficient α: a number (fixed) or ``"auto"`` (learnt; ``"auto_0.1"`` starts
+        it at 0.1), as in SB3. Default 0.01, not SB3's ``"auto"``: with a learnt α the returns (at most 1
+        per episode) are dwarfed by the entropy bonus, and the policy learns to stay level, where its
+        pitch actions are clipped and cost nothing, and dispense nothing (measured: Q ≈ 6.7 at the start
+        state after 100 episodes; with α = 0.01, Q ≈ 0.9 and the policy doses; scripts/learning_run.py).
+    :param target_entropy: the entropy the learnt α aims at: ``"auto"`` (−2, SB3's −dim(A)) or a number.
+    :param critic_dropout: dropout after each hidden layer of the critics (SAC only; DroQ uses 0.01).
+    :param critic_layer_norm: layer normalisation after each hidden layer of the critics (SAC only; DroQ).
+    :param n_quantiles: quantiles per critic (TQC only).
+    :param top_quantiles_to_drop: quantiles dropped per critic from the target (TQC only).
+    :param n_critics: critic networks (SB3's 2; TQC's paper uses 5).
+    :param n_envs: environments stepped together, each in its own process when more than one (SB3's
+        ``SubprocVecEnv``; a run is reproducible for a given count, but runs with different counts differ).
+        The checkpoint interval and the budget must be multiples of it.
+    :param torch_threads: PyTorch CPU threads (1: reproducible and, at these sizes, fastest).
+    """
+
+    algorithm: str = "sac"
+    net_arch: tuple[int, ...] = (256, 256)
+    learning_rate: float = 3e-4
+    batch_size: int = 256
+    gradient_steps: int = 1
+    learning_starts_episodes: int = 10
+    gamma: float = 0.99
+    tau: float = 0.005
+    ent_coef: float | str = 0.01
+    target_entropy: float | str = "auto"
+    critic_dropout: float = 0.0
+    critic_layer_norm: bool = False
+    n_quantiles: int = 25
+    top_quantiles_to_drop: int = 2
+    n_critics: int = 2
+    n_envs: int = 1
+    torch_threads: int = 1
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in ALGORITHMS:
+            raise InputError(f"algorithm: {self.algorithm!r} is not known; allowed are {', '.join(ALGORITHMS)}")
+        if isinstance(self.net_arch, (str, bytes)) or not isinstance(self.net_arch, (list, tuple)) \
+                or not self.net_arch or not all(_is_int(n) and n >= 1 for n in self.net_arch):
+            raise InputError(f"net_arch: {self.net_arch!r} must be positive integer layer widths, e.g. (256, 256)")
+        object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        for name in ("batch_size", "gradient_steps", "torch_threads", "learning_starts_episodes", "n_quantiles",
+                     "top_quantiles_to_drop", "n_critics", "n_envs"):
+            value = getattr(self, name)
+            low = 0 if name in ("learning_starts_episodes", "top_quantiles_to_drop") else 1
+            if not (_is_int(value) and value >= low):
+                raise InputError(f"{name}: {value!r} must be an integer ≥ {low}")
+        if self.top_quantiles_to_drop >= self.n_quantiles:
+            raise InputError(f"top_quantiles_to_drop: {self.top_quantiles_to_drop} must be below n_quantiles "
+                             f"({self.n_quantiles})")
+        for name, low, high in (("learning_rate", 0.0, math.inf), ("gamma", 0.0, 1.0), ("tau", 0.0, 1.0)):
+            value = getattr(self, name)
+            if not (_is_number(value) and low < value <= high and math.isfinite(value)):
+                raise InputError(f"{name}: {value!r} must be a number in ({low:g}, {high:g}]")
+        if not (_is_number(self.critic_dropout) and 0.0 <= self.critic_dropout < 1.0):
+            raise InputError(f"critic_dropout: {self.critic_dropout!r} must be a number in [0, 1)")
+        if not isinstance(self.critic_layer_norm, (bool, np.bool_)):
+            raise InputError(f"critic_layer_norm: {self.critic_layer_norm!r} must be true or false")
+        if self.algorithm != "sac" and (self.critic_dropout > 0 or self.critic_layer_norm):
+            raise InputError(f"critic_dropout, critic_layer_norm: only for algorithm 'sac' (DroQ), not "
+                             f"{self.algorithm!r}")
+        if isinstance(self.ent_coef, str):
+            head, _, start = self.ent_coef.partition("_")
+            if head != "auto" or (start and not _is_positive_number(start)):
+                raise InputError(f"ent_coef: {self.ent_coef!r} must be a positive number, 'auto' or 'auto_<start>'")
+        elif not (_is_number(self.ent_coef) and 0 < self.ent_coef < math.inf):
+            raise InputError(f"ent_coef: {self.ent_coef!r} must be a positive number, 'auto' or 'auto_<start>'")
+        if isinstance(self.target_entropy, str):
+            if self.target_entropy != "auto":
+                raise InputError(f"target_entropy: {self.target_entropy!r} must be a finite number or 'auto'")
+        elif not (_is_number(self.target_entropy) and math.isfinite(self.target_entropy)):
+            raise InputError(f"target_entropy: {self.target_entropy!r} must be a finite number or 'auto'")
+
+    @property
+    def label(self) -> str:
+        """A short name for tables and plots: the algorithm (``droq`` for SAC with DroQ's critics), the
+        widths and the gradient steps, e.g. ``tqc 256x256 g4``."""
+        name = "droq" if self.algorithm == "sac" and (self.critic_dropout > 0 or self.critic_layer_norm) \
+            else self.algorithm
+        return f"{name} {'x'.join(map(str, self.net_arch))} g{self.gradient_steps}"
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any] | None, section: str = "learner") -> LearnerSettings:
+        """From a plain mapping (a configuration file's section; lists become tuples, unknown names are errors)."""
+        data = dict(data or {})
+        if isinstance(data.get("net_arch"), list):
+            data["net_arch"] = tuple(data["net_arch"])
+        return from_mapping(cls, data, section)
+
+    @classmethod
+    def load(cls, path: str | Path) -> LearnerSettings:
+        """From a YAML or TOML file: its fields at the top level, or under a ``learner`` section."""
+        data = read_file(path)
+        if set(data) == {"learner"}:
+            data = data["learner"]
+        return cls.from_dict(data, str(path))
+
+
+def field_names() -> tuple[str, ...]:
+    """The settings' names, in order (for help texts)."""
+    return tuple(f.name for f in fields(LearnerSettings))
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def _is_positive_number(text: str) -> bool:
+    try:
+        return 0 < float(text) < math.inf
+    except ValueError:
+        return False
