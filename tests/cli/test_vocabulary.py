@@ -21,8 +21,8 @@ SHARED = ("--json", "--preset", "--depth", "--width", "--spikes", "--material", 
 #: Names that were used for things that now have one name.
 RETIRED = ("--path", "--set", "--run-dir", "--run-folder")
 #: Jobs with random streams: each takes --seed.
-JOBS = ("train", "evaluate", "search", "grid", "demo", "simulate", "deploy", "materials aor", "materials calibrate",
-        "materials check")
+JOBS = ("train", "evaluate", "tune-baseline", "search", "grid", "demo", "simulate", "deploy", "materials aor",
+        "materials calibrate", "materials check")
 
 
 def _commands(group: click.Group = cli, prefix: str = "") -> dict[str, click.Command]:

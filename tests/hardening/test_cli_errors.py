@@ -29,6 +29,7 @@ def test_unwritable_outputs_are_one_line_errors(capsys, blocked, trained_run, ex
          "--no-gif", "--out", blocked],
         ["train", "--episodes", "1", "--out", blocked, *TINY],
         ["evaluate", "--baseline", "--episodes-per-material", "1", "--out", blocked, "--materials", "salt"],
+        ["tune-baseline", "--candidates", "1", "--episodes-per-material", "1", "--out", blocked],
         ["search", "--settings", "demo", "--out", blocked],
         ["grid", "--settings", "demo", "--out", blocked],
         ["report", "--run", tmp_path / "search", "--out", blocked, "--no-animation"],

@@ -33,6 +33,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "simulate": ("simulate", "simulate",
                 "Run the powder simulator through scripted actions; write the mass curve and an animation."),
     "train": ("train", "train_command", "Train (or resume) SAC for one design and seed; progress and error on stderr."),
+    "tune-baseline": ("train", "tune_baseline_command",
+                      "Tune the scripted baseline's gains for one design by a small search; the best gains and L."),
 }
 
 

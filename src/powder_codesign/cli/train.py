@@ -21,8 +21,11 @@ from powder_codesign.cli.common import (
     resolve_design,
 )
 from powder_codesign.env.task import DEFAULT_TARGET_MG, TaskConfig
+from powder_codesign.errors import InputError
+from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim.loading import DEFAULT_FILL
-from powder_codesign.train import SACSettings, ScriptedController, TrainingRun, evaluate
+from powder_codesign.train import BaselineTuning, SACSettings, ScriptedController, TrainingRun, evaluate, tune_baseline
+from powder_codesign.train.tuning import DEFAULT_CANDIDATES, DEFAULT_EPISODES_PER_MATERIAL
 from powder_codesign.utils.config import from_mapping
 from powder_codesign.utils.io import atomic_write_json, atomic_write_text, writable_folder
 
@@ -129,10 +132,43 @@ def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, w
                                    f"{s['transitions']} transitions in {s['folder']}")
 
 
+GAINS_EXAMPLE = "hold_fraction=0.4,ease=2,overshoot=0.3"
+
+
+def baseline_gains(text: str, design: ToolDesign) -> tuple[ScriptedController, BaselineTuning | None]:
+    """The controller ``--gains`` describes: a tune-baseline file of *design* (and the tuning), or
+    ``NAME=VALUE`` pairs (the gains not named keep their defaults)."""
+    if Path(text).is_file():
+        try:
+            tuning = BaselineTuning.load(text)
+        except InputError as error:
+            raise InputError(f"--gains: {error}") from None
+        if tuning.design != design.key:
+            raise InputError(f"--gains: {text} tuned the design {tuning.design}, not the evaluated {design.key}; "
+                             "give that design (--preset/--depth/--width/--spikes) or its own tuning")
+        return tuning.controller(), tuning
+    if "=" not in text:
+        raise InputError(f"--gains: {text!r} is neither a file nor NAME=VALUE pairs such as {GAINS_EXAMPLE}")
+    values: dict[str, float] = {}
+    for pair in (p.strip() for p in text.split(",")):
+        name, _, number = (part.strip() for part in pair.partition("="))
+        if not name or name in values:
+            raise InputError(f"--gains: {pair!r} in {text!r}: give each gain once, as NAME=VALUE pairs such as "
+                             f"{GAINS_EXAMPLE}")
+        try:
+            values[name] = float(number)
+        except ValueError:
+            raise InputError(f"--gains: {name}: {number!r} is not a number") from None
+    return ScriptedController.from_dict(values, "--gains"), None
+
+
 @click.command("evaluate")
 @click.option("--run", "run_folder", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
               help="Folder of a trained run (<root>/<key>/seed-<n>).")
 @click.option("--baseline", is_flag=True, help="Evaluate the scripted baseline controller instead.")
+@click.option("--gains", default=None, metavar="FILE_OR_PAIRS",
+              help="With --baseline: its gains, from a 'tune-baseline' file of the evaluated design (whose task "
+                   f"it then evaluates) or as pairs such as {GAINS_EXAMPLE} (default: the untuned ones).")
 @design_options
 @fidelity_option("Evaluation fidelity.")
 @click.option("--episodes-per-material", type=click.IntRange(min=1), default=10, show_default=True,
@@ -142,30 +178,38 @@ def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, w
               help="Folder for evaluation.json and errors.csv.")
 @env_options
 @JSON_OPTION
-def evaluate_command(run_folder, baseline, preset, depth, width, spikes, fidelity, episodes_per_material, seed,
-                     out, materials, target_mg, load_mg, as_json) -> None:
+def evaluate_command(run_folder, baseline, gains, preset, depth, width, spikes, fidelity, episodes_per_material,
+                     seed, out, materials, target_mg, load_mg, as_json) -> None:
     """Evaluate a trained policy (or the scripted baseline): the error per material and L.
 
     The final error per material (mean and standard deviation) and the score L, their mean. With --run the
-    task is the run's; --materials, --target-mg and --load-mg change it."""
+    task is the run's (with --gains FILE the tuning's); --materials, --target-mg and --load-mg change it."""
     if (run_folder is None) == (not baseline):
         raise click.UsageError("give exactly one of --run FOLDER or --baseline")
+    if gains is not None and not baseline:
+        raise click.UsageError("--gains sets the gains of --baseline")
+    base_task, extra = None, {}
     if run_folder is not None:
         if any(v is not None for v in (preset, depth, width, spikes)):
             raise click.UsageError("--run evaluates the run's own design; --preset/--depth/--width/--spikes "
                                    "apply to --baseline only")
         run = TrainingRun.from_folder(run_folder, "--run")
-        design, controller, label = run.design, run.controller(), str(run_folder)
+        design, controller, label, base_task = run.design, run.controller(), str(run_folder), run.task
     else:
-        design, controller, label = resolve_design(preset, depth, width, spikes), ScriptedController(), "baseline"
+        design, controller, tuning = resolve_design(preset, depth, width, spikes), ScriptedController(), None
+        if gains is not None:
+            controller, tuning = baseline_gains(gains, design)
+        label, extra = "baseline", {"gains": controller.gains}
+        if tuning is not None:
+            label, base_task = f"baseline tuned in {gains}", TaskConfig.from_dict(tuning.task)
     if out is not None:
         writable_folder(out, "--out")
     progress(f"evaluating {label} on {design.key} ({fidelity} fidelity)")
-    task = task_from_options(materials, target_mg, load_mg, base=run.task if run_folder is not None else None)
+    task = task_from_options(materials, target_mg, load_mg, base=base_task)
     with progress_bar(episodes_per_material * len(task.materials), "episode", "evaluate") as bar:
         result = evaluate(controller, design, fidelity, episodes_per_material=episodes_per_material, seed=seed,
                           task=task, progress=lambda done: bar.update(done - bar.n))
-    summary = result.to_dict() | {"controller": label}
+    summary = result.to_dict() | {"controller": label} | extra
     if out is not None:
         atomic_write_json(out / "evaluation.json", summary)
         text = io.StringIO()
@@ -178,3 +222,48 @@ def evaluate_command(run_folder, baseline, preset, depth, width, spikes, fidelit
     emit(summary, as_json, lambda s: "\n".join(
         [f"{m:<20} {v['mean_mg']:6.2f} ± {v['std_mg']:.2f} mg" for m, v in s["per_material"].items()]
         + [f"{'L (score)':<20} {s['score_mg']:6.2f} mg"]))
+
+
+@click.command("tune-baseline")
+@design_options
+@click.option("--candidates", type=click.IntRange(min=1), default=DEFAULT_CANDIDATES, show_default=True,
+              help="Gains scored: the untuned ones, then a scrambled Sobol sample of the search box.")
+@click.option("--episodes-per-material", type=click.IntRange(min=1), default=DEFAULT_EPISODES_PER_MATERIAL,
+              show_default=True, help="Episodes per material scoring each candidate (the same for every one).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Seed of the sample and of its episodes (never those of 'evaluate --seed', which stay held out).")
+@out_option("baseline", "Folder of tunings: <out>/<design key>.json, resumed when there with the same settings.")
+@fidelity_option("Tuning fidelity.")
+@env_options
+@JSON_OPTION
+def tune_baseline_command(preset, depth, width, spikes, candidates, episodes_per_material, seed, out, fidelity,
+                          materials, target_mg, load_mg, as_json) -> None:
+    """Tune the scripted baseline's gains for one design by a small search; the best gains and L.
+
+    Every candidate is scored on the same episodes; a file already there with the same settings is resumed
+    (and extended to more --candidates). Evaluate the tuned controller on held-out episodes with
+    'evaluate --baseline --gains FILE'."""
+    design = resolve_design(preset, depth, width, spikes)
+    task = task_from_options(materials, target_mg, load_mg)
+    path = writable_folder(out, "--out") / f"{design.key}.json"
+    if path.exists():
+        progress(f"resuming {path}")
+    with progress_bar(candidates * episodes_per_material * len(task.materials), "episode",
+                      f"tune-baseline {design.key}") as bar:
+        tuning = tune_baseline(design, task=task, fidelity=fidelity, candidates=candidates,
+                               episodes_per_material=episodes_per_material, seed=seed, checkpoint=path,
+                               progress=lambda done: bar.update(done - bar.n))
+    summary = tuning.to_dict() | {"file": str(path)}
+
+    def human(s: dict[str, Any]) -> str:
+        def row(label: str, gains: dict[str, float], score: float) -> str:
+            return f"{label:<10} {' '.join(f'{k}={v:g}' for k, v in gains.items()):<48} L {score:6.2f} mg"
+
+        return "\n".join([
+            f"{s['design']}: {s['candidates']} candidates, {tuning.episodes_per_candidate} episode(s) each "
+            f"({s['fidelity']} fidelity, seed {s['seed']}) in {s['file']}",
+            row("untuned", s["scored"][0]["gains"], s["default_score_mg"]),
+            row(f"best #{s['best_index']}", s["best_gains"], s["best_score_mg"]),
+            f"(on the tuning's episodes; held out: evaluate --baseline --gains {s['file']})"])
+
+    emit(summary, as_json, human)
