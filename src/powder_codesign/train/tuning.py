@@ -12,10 +12,9 @@ Held-out episodes: the search's episodes are drawn from a stream derived from it
 (:func:`episode_seed`, never the stream of an evaluation seed), so ``evaluate(..., seed=0)`` — the CLI's
 default protocol — scores the tuned controller on episodes the search never saw.
 
-No local refinement: with a couple of episodes per material a candidate's score is noisy on the scale of
-the differences between neighbouring gains, so points around the best would mostly fit that noise; a
-larger *candidates* (the Sobol sequence extends: a file resumes to more) or more episodes per material is
-the better use of the same episodes.
+No local refinement: a candidate's score rests on a few episodes (eight by default), so points close around
+the best would mostly fit those episodes' noise; a larger *candidates* (the Sobol sequence extends: a file
+resumes to more) or more episodes per material is the better use of the same time.
 
 Resumable: with ``checkpoint=PATH`` the partial result is written (atomically) after every candidate, and a
 tuning started again with the same settings skips the candidates the file already holds.
