@@ -31,7 +31,7 @@ import numpy as np
 from powder_codesign.analysis.curves import read_curve_csv
 from powder_codesign.env.task import TaskConfig
 from powder_codesign.sim.config import FIDELITY_NAMES
-from powder_codesign.train import LearnerSettings, ScriptedController, TrainingRun, evaluate
+from powder_codesign.train import BaselineTuning, LearnerSettings, ScriptedController, TrainingRun, evaluate
 from powder_codesign.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 
 EVALUATION_SEED = 12345
@@ -82,8 +82,7 @@ def _tuned_gains(folder: Path | None, design: str) -> dict[str, float] | None:
     path = folder / f"{ToolDesign.preset(design).key}.json"
     if not path.exists():
         return None
-    data = json.loads(path.read_text(encoding="utf-8"))
-    return dict(data["best_gains"])
+    return BaselineTuning.load(path).best_gains
 
 
 # ------------------------------------------------------------------------------ figures and tables
