@@ -36,3 +36,5 @@ format: $(STAMP)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache
+	# numba's cache does not see a change in another module's jitted function (pairs.py called from kernels.py)
+	find src -name '*.nbi' -delete -o -name '*.nbc' -delete

@@ -32,14 +32,10 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
               "BOHB co-design search (SMAC3, Hyperband, n seeds per trial); progress on stderr."),
     "simulate": ("simulate", "simulate",
                 "Run the powder simulator through scripted actions; write the mass curve and an animation."),
-<<<<<<< HEAD
     "train": ("train", "train_command",
               "Train (or resume) a policy (SAC, TQC, CrossQ or DroQ) for one design and seed; progress on stderr."),
-=======
-    "train": ("train", "train_command", "Train (or resume) SAC for one design and seed; progress and error on stderr."),
     "tune-baseline": ("train", "tune_baseline_command",
                       "Tune the scripted baseline's gains for one design by a small search; the best gains and L."),
->>>>>>> issue14-baseline
 }
 
 

@@ -25,10 +25,6 @@ from powder_codesign.env.task import DEFAULT_TARGET_MG, TaskConfig
 from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim.loading import DEFAULT_FILL
-<<<<<<< HEAD
-from powder_codesign.train import LearnerSettings, ScriptedController, TrainingRun, evaluate
-from powder_codesign.train.settings import field_names
-=======
 from powder_codesign.train import (
     BaselineTuning,
     LearnerSettings,
@@ -37,8 +33,8 @@ from powder_codesign.train import (
     evaluate,
     tune_baseline,
 )
+from powder_codesign.train.settings import field_names
 from powder_codesign.train.tuning import DEFAULT_CANDIDATES, DEFAULT_EPISODES_PER_MATERIAL
->>>>>>> issue14-baseline
 from powder_codesign.utils.config import from_mapping
 from powder_codesign.utils.io import atomic_write_json, atomic_write_text, writable_folder
 
