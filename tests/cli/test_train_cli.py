@@ -53,3 +53,19 @@ def test_train_refuses_unknown_or_bad_sac_settings():
     assert proc.returncode == 2 and "ent_coef: -1 must be a positive number" in proc.stderr
     proc = run("train", "--sac", "net_arch=wide")
     assert proc.returncode == 2 and "net_arch: 'wide' must be comma-separated" in proc.stderr
+
+
+def test_train_takes_a_learner_config_file_and_pairs_over_it(tmp_path):
+    env = dict(os.environ, POWDER_CODESIGN_CACHE=str(tmp_path / "cache"))
+    config = tmp_path / "tqc.yaml"
+    config.write_text("learner:\n  algorithm: tqc\n  net_arch: [16, 16]\n  batch_size: 64\n  n_quantiles: 5\n")
+    proc = run("train", "--preset", "standard", "--episodes", "1", "--out", str(tmp_path / "runs"), "--materials",
+               "salt", "--target-mg", "2", "--load-mg", "6,8", "--learner-config", str(config),
+               "--learner", "batch_size=16", "--learner", "critic_layer_norm=false", "--json", env=env)
+    assert proc.returncode == 0, proc.stderr
+    settings = json.loads(proc.stdout)["settings"]
+    assert (settings["algorithm"], settings["net_arch"], settings["n_quantiles"]) == ("tqc", [16, 16], 5)
+    assert settings["batch_size"] == 16 and settings["critic_layer_norm"] is False
+    config.write_text("algorithm: ppo\n")
+    proc = run("train", "--learner-config", str(config))
+    assert proc.returncode == 2 and "algorithm: 'ppo' is not known; allowed are sac, tqc, crossq" in proc.stderr

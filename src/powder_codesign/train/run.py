@@ -274,12 +274,23 @@ class TrainingRun:
         :param on_episode: called after each episode with the episodes done and the mean final error of the
             last 20 (mg): for a progress bar.
         :param callbacks: more SB3 callbacks (one ``BaseCallback`` or a list), called after the run's own
-            bookkeeping on every environment step; one that returns ``False`` stops training after the next
-            checkpoint.
+            bookkeeping on every environment step; one that returns ``False`` stops training at the next
+            checkpoint (never inside an episode).
         :returns: the checkpoint state.
         """
         import torch
         from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+        class _DeferredStop(CallbackList):
+            """The caller's callbacks; one that returns ``False`` stops training at the next checkpoint, so a
+            run never stops inside an episode (it could not resume to the episodes it would have had)."""
+
+            stop_requested = False
+
+            def _on_step(self) -> bool:
+                if not super()._on_step():
+                    self.stop_requested = True
+                return True
 
         n_envs = self.settings.n_envs
         if not (isinstance(budget_episodes, int) and budget_episodes >= 1 and budget_episodes % n_envs == 0):
@@ -312,7 +323,8 @@ class TrainingRun:
                 source = str(warm_start.folder)
             done = _Progress(0, budget_episodes)
         label = f"{self.design.key} seed {self.seed}"
-        callback = CallbackList([_callback(done, label, progress, on_episode), *extra])
+        theirs = _DeferredStop(extra)
+        callback = CallbackList([_callback(done, label, progress, on_episode), theirs])
         try:
             while done.episodes < budget_episodes:
                 chunk = min(self.checkpoint_every - done.episodes % self.checkpoint_every,
@@ -320,7 +332,7 @@ class TrainingRun:
                 model.learn(total_timesteps=chunk * self.task.steps, callback=callback,
                             reset_num_timesteps=False, tb_log_name=self.settings.algorithm, progress_bar=False)
                 self._save(model, done, budget_episodes, source)
-                if not all(c.continue_training for c in extra):  # a callback asked to stop
+                if theirs.stop_requested:
                     break
         finally:
             env.close()
