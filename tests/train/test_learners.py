@@ -96,7 +96,7 @@ def test_a_callback_sees_every_step_and_can_stop_training(tmp_path):
     state = run.train(6, progress=False, callbacks=[stop])
     assert stop.calls == 20 and state["episodes"] == 2 and state["timesteps"] == 20
     assert run.train(4, progress=False)["episodes"] == 4  # and it resumes from there
-    with pytest.raises(ValueError, match="callbacks: .* must be a stable_baselines3 BaseCallback"):
+    with pytest.raises(ValueError, match=r"callbacks: .* must be a stable_baselines3 BaseCallback"):
         run.train(6, progress=False, callbacks=[lambda: None])
 
 
