@@ -25,7 +25,8 @@ from powder_codesign.train import LearnerSettings, TrainingRun
 pytestmark = pytest.mark.timeout(120)
 
 SMALL = {"load_mg": (6.0, 8.0), "target_mg": 2.0, "materials": ["salt"]}
-TINY_NET = LearnerSettings(net_arch=(32, 32), batch_size=32, learning_starts_episodes=1)
+TINY_FIELDS = {"net_arch": (32, 32), "batch_size": 32, "learning_starts_episodes": 1}
+TINY_NET = LearnerSettings(**TINY_FIELDS)
 POLICY_MODULE = Path(__file__).parents[2] / "src" / "powder_codesign" / "deploy" / "onnx_policy.py"
 
 
@@ -187,3 +188,19 @@ def test_export_refuses_a_folder_without_a_checkpoint(tmp_path):
         export_policy(tmp_path, tmp_path / "p.bin")
     with pytest.raises(ValueError, match="opset"):
         export_policy(tmp_path, tmp_path / "p.onnx", opset=11)
+
+
+@pytest.mark.parametrize("settings", [
+    LearnerSettings(algorithm="tqc", n_quantiles=5, **TINY_FIELDS),
+    LearnerSettings(algorithm="crossq", **TINY_FIELDS),
+    LearnerSettings(critic_dropout=0.01, critic_layer_norm=True, **TINY_FIELDS),
+], ids=["tqc", "crossq", "droq"])
+def test_every_learner_exports_the_actions_it_takes(tmp_path, monkeypatch, settings):
+    monkeypatch.setenv("POWDER_CODESIGN_CACHE", str(tmp_path / "cache"))
+    run = TrainingRun(tmp_path / "runs", "standard", seed=3, env_kwargs=SMALL, settings=settings)
+    run.train(2, progress=False)
+    sidecar = export_policy(run.folder, tmp_path / "policy.onnx")  # checks itself against PyTorch first
+    obs = np.random.default_rng(8).uniform([0, 0, 0], [10, 10, 1], size=(200, 3)).astype(np.float32)
+    assert np.allclose(OnnxPolicy(tmp_path / "policy.onnx").predict(obs),
+                       run.load_model().predict(obs, deterministic=True)[0], atol=1e-5, rtol=0)
+    assert sidecar.check["max_abs_diff"] < 1e-5

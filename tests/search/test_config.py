@@ -34,6 +34,7 @@ def test_yaml_and_toml_files(tmp_path):
     ({"b_mn": 3}, r"unknown key\(s\) \['b_mn'\]"),
     ({"learner": {"lr": 1}}, r"learner: unknown field\(s\) \['lr'\]"),
     ({"learner": {"algorithm": "ppo"}}, "algorithm: 'ppo' is not known; allowed are sac, tqc, crossq"),
+    ({"learner": {"n_envs": 2}}, "learner.n_envs: 2 is not allowed in a search"),
     ({"eta": 1}, "eta: 1 must be an integer ≥ 2"),
     ({"b_min": 10, "b_max": 9}, "b_max: 9 is below b_min"),
     ({"sigma": 1.5}, r"sigma: 1.5 is outside the allowed range \(0, 1\]"),

@@ -24,7 +24,7 @@ class LearningCurve:
     """One policy's curve.
 
     :param key: design key.
-    :param seed: SAC seed.
+    :param seed: the learner's seed.
     :param folder: the training run's folder.
     :param episodes: x: episodes this policy has trained.
     :param error_mg: y: the final error of that episode (mg).

@@ -23,7 +23,7 @@ def load_config(preset_name: str | None, config_file: Path | None) -> SearchConf
 SETTINGS_OPTION = click.option("--settings", "preset_name", type=click.Choice(PRESET_NAMES), default=None,
                                help="Search settings preset (default: paper; a --config file may name its own).")
 SEED_OPTION = click.option("--seed", type=int, default=None,
-                           help="Seed of the optimiser, SAC (seed … seed + n_seeds − 1) and the evaluations "
+                           help="Seed of the optimiser, the learner (seed … seed + n_seeds − 1) and the evaluations "
                                 "(default: the settings', 0).")
 CONFIG_OPTION = click.option("--config", "config_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
                              default=None, help="A YAML or TOML file of search settings (may name a preset).")

@@ -1,7 +1,7 @@
 """BOHB (paper §IV-C, SPEC §5.2) and similarity BOHB (§5.3) with SMAC3's multi-fidelity facade, ask/tell.
 
 - SMAC proposes (configuration, budget); budgets such as 333.33 are rounded to whole episodes.
-- SMAC's intensifier uses one seed; the n SAC seeds are trained inside the trial, the cost is their mean.
+- SMAC's intensifier uses one seed; the n learner seeds are trained inside the trial, the cost is their mean.
 - The grid's results are told to SMAC as warm-start points at their budget (no retraining), after the
   first ask, so that the intensifier does not queue them again at b_min.
 - The search ends when the next trial would exceed the total episode budget (every seed counted, trials

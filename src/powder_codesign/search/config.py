@@ -46,7 +46,7 @@ class SearchConfig:
     :param b_min: smallest training budget of a Hyperband rung, in episodes.
     :param b_max: largest training budget, in episodes.
     :param eta: successive-halving proportion η.
-    :param n_seeds: SAC seeds trained per configuration inside one trial (the cost is their mean score).
+    :param n_seeds: learner seeds trained per configuration inside one trial (the cost is their mean score).
     :param total_episodes: episodes (every seed counted) after which the search ends.
     :param use_similarity: similarity-accelerated BOHB (paper Algorithm 1).
     :param sigma: similarity threshold σ for a warm start.
@@ -60,7 +60,7 @@ class SearchConfig:
         top-level ``target_mg``, ``load_mg`` and ``materials`` keys are read into it).
     :param learner: the inner loop's algorithm and hyperparameters (:class:`LearnerSettings`; files written
         before it was named so call it ``sac``).
-    :param seed: seed of the optimiser (SAC seeds are ``seed … seed + n_seeds − 1``, evaluations use it too).
+    :param seed: seed of the optimiser (learner seeds are ``seed … seed + n_seeds − 1``, evaluations use it too).
     :param workers: trials in flight: 1 runs them one after another in this process, N > 1 on N local Dask
         worker processes (one thread each); with a Dask scheduler it must stay 1.
     :param checkpoint_every: episodes between training checkpoints.
@@ -112,6 +112,9 @@ class SearchConfig:
         object.__setattr__(self, "grid_fidelities", _tuple(self.grid_fidelities, "grid_fidelities", str))
         if isinstance(self.learner, dict):
             object.__setattr__(self, "learner", LearnerSettings.from_dict(self.learner))
+        if self.learner.n_envs != 1:
+            raise InputError(f"learner.n_envs: {self.learner.n_envs} is not allowed in a search, which runs its "
+                             f"trials side by side instead (workers); allowed is 1")
         for name in ("b_min", "b_max", "eta", "n_seeds", "total_episodes", "eval_episodes", "workers",
                      "checkpoint_every", "min_trials", "retrain_after", "challengers", "grid_seeds"):
             _check_int(name, getattr(self, name), 2 if name == "eta" else 1)

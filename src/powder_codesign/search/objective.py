@@ -83,7 +83,7 @@ class Objective:
     :param run_dir: the run folder.
     :param registry: the run's history; a new one on *run_dir* if ``None``.
     :param kind: the kind of record written (``trial`` or ``grid``).
-    :param seeds: SAC seeds (default ``config.seeds``).
+    :param seeds: learner seeds (default ``config.seeds``).
     :param fidelities: evaluation fidelities; the first gives the score (default ``(config.fidelity,)``).
     :param use_similarity: warm starts per Algorithm 1 (default ``config.use_similarity``).
     :param log: progress sink (stderr by default).

@@ -36,7 +36,7 @@ class TrialRecord:
     :param key: design key.
     :param design: the design as a dict.
     :param budget: nominal budget b in episodes (the Hyperband rung).
-    :param seeds: SAC seeds.
+    :param seeds: learner seeds.
     :param episodes: episodes trained in this trial, per seed (what the trial cost).
     :param total_episodes: episodes each seed's policy has had in all after this trial.
     :param lineage: folder under ``<run>/policies`` holding the live training runs this trial continued.
