@@ -39,7 +39,8 @@ def _controller(run: RunData, record: TrialRecord):
                              task=run.config.task, settings=run.config.learner)
         state = policy.state()
         if state is not None:
-            return policy.controller(), f"{policy.settings.algorithm.upper()} policy (seed {record.seeds[0]}, {state['episodes']} episodes)"
+            return policy.controller(), (f"{policy.settings.algorithm.upper()} policy (seed {record.seeds[0]}, "
+                                         f"{state['episodes']} episodes)")
     return ScriptedController(), "scripted baseline (the run holds no policy for this design)"
 
 

@@ -1,4 +1,5 @@
-"""Export a trained policy (SAC, TQC, CrossQ or DroQ)'s deterministic action to ONNX, with its scaling in a JSON sidecar (SPEC §7).
+"""Export a trained policy's deterministic action (SAC, TQC, CrossQ or DroQ) to ONNX, with its scaling in a JSON
+sidecar (SPEC §7).
 
 The graph is the actor's mean through tanh (what ``model.predict(obs, deterministic=True)`` returns for
 a Box action space), followed by Stable-Baselines3's rescaling from [−1, 1] to the action space. The
