@@ -6,13 +6,13 @@ from __future__ import annotations
 import csv
 import io
 import math
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from powder_codesign.analysis import agreement
 from powder_codesign.analysis.ranking import RankedDesign, anchor_ranking
 from powder_codesign.analysis.runfolder import RunData
 from powder_codesign.search.registry import TrialRecord
@@ -159,23 +159,11 @@ class FidelityGap:
                                               "kendall", "kendall_p")}
 
 
-def _finite(value: float) -> float | None:
-    return float(value) if np.isfinite(value) else None
-
-
 def rank_correlation(a: Sequence[float], b: Sequence[float]) -> tuple[float | None, float | None, float | None,
                                                                         float | None]:
-    """Spearman's ρ and Kendall's τ of *a* and *b* with their p-values (``None`` where undefined)."""
-    from scipy import stats
-
-    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    if len(x) < 2 or np.ptp(x) == 0 or np.ptp(y) == 0:
-        return None, None, None, None
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # two designs: the p-values are undefined (nan), said as None
-        rho, rho_p = stats.spearmanr(x, y)
-        tau, tau_p = stats.kendalltau(x, y)
-    return _finite(rho), _finite(rho_p), _finite(tau), _finite(tau_p)
+    """Spearman's ρ and Kendall's τ of *a* and *b* with their p-values (``None`` where undefined: fewer than
+    two designs or a constant side; see :func:`powder_codesign.analysis.agreement.rank_correlation`)."""
+    return agreement.rank_correlation(a, b, min_points=2)[:4]
 
 
 def fidelity_gap(run: RunData) -> tuple[Table, FidelityGap]:

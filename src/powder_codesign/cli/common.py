@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import traceback
 from collections.abc import Callable
-from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +12,7 @@ import click
 
 from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
+from powder_codesign.morphology.space import parse_levels
 
 
 def fidelity_option(help: str, default: str | None = "training") -> Callable[..., Any]:
@@ -65,15 +65,6 @@ def progress(message: str) -> None:
     from powder_codesign.utils.log import stderr_log
 
     stderr_log(message)
-
-
-def parse_levels(text: str) -> tuple[float, ...]:
-    """Spike levels from ``"0,0.33,0.66,1,…"`` (commas or spaces; fractions like 1/3 allowed)."""
-    parts = [p for p in text.replace(",", " ").split() if p]
-    try:
-        return tuple(float(Fraction(p)) for p in parts)
-    except (ValueError, ZeroDivisionError):
-        raise InputError(f"spikes: {text!r} is not a list of 14 numbers such as '0,0.33,0.66,1,…'") from None
 
 
 def design_options(func: Callable[..., Any]) -> Callable[..., Any]:

@@ -59,6 +59,18 @@ def snap_level(value: float, field: str = "spikes") -> float:
     )
 
 
+def parse_levels(text: str, field: str = "spikes") -> tuple[float, ...]:
+    """Spike levels from ``"0,0.33,0.66,1,…"`` (commas or spaces; fractions like 1/3 allowed); not yet
+    checked against :data:`SPIKE_LEVELS` (:class:`~powder_codesign.morphology.ToolDesign` snaps them)."""
+    from fractions import Fraction
+
+    parts = [p for p in text.replace(",", " ").split() if p]
+    try:
+        return tuple(float(Fraction(p)) for p in parts)
+    except (ValueError, ZeroDivisionError):
+        raise InputError(f"{field}: {text!r} is not a list of {N_SPIKES} numbers such as '0,0.33,0.66,1,…'") from None
+
+
 def check_scale(value: float, field: str) -> float:
     """Validate a depth or width scale factor and return it as a float."""
     try:
