@@ -193,6 +193,16 @@ class BenchTable:
             raise InputError(f"{source}: a header but no measurements")
         return cls(tuple(rows), source, target_mg)
 
+    def csv_text(self) -> str:
+        """The table as a bench CSV that :meth:`read` reads back (designs by their names, else keys)."""
+        text = io.StringIO()
+        writer = csv.writer(text, lineterminator="\n")
+        writer.writerow(["design", "material", "error_mg", "sd_mg", "no_dose"])
+        for row in self.rows:
+            writer.writerow([row.label, row.material, repr(row.error_mg),
+                             "" if row.sd_mg is None else repr(row.sd_mg), int(row.no_dose)])
+        return text.getvalue()
+
     # ------------------------------------------------------------------------------------------ views
     @property
     def designs(self) -> dict[str, str]:
@@ -275,7 +285,7 @@ def _design(row: Mapping[str, str], where: str, has_parameters: bool) -> tuple[T
         raise InputError(f"{where}: no design; give a design name or key, or depth, width and spikes")
     spikes = row["spikes"]
     try:
-        if re.fullmatch(rf"[0-3]{{{N_SPIKES}}}", spikes):  # the key's digits, in thirds
+        if re.fullmatch(rf"\d{{{N_SPIKES}}}", spikes):  # the key's digits, in thirds
             levels: tuple[float, ...] = tuple(int(c) / 3 for c in spikes)
         else:
             levels = parse_levels(spikes.replace(";", " "), "spikes")
@@ -330,7 +340,7 @@ def _design_options(design: ToolDesign, name: str) -> str:
 
     if name.lower() in PRESETS and PRESETS[name.lower()] == design:
         return f"--preset {name.lower()}"
-    spikes = ",".join(f"{level:.2f}".rstrip("0").rstrip(".") for level in design.spikes)
+    spikes = ",".join({0: "0", 1: "1/3", 2: "2/3", 3: "1"}[round(level * 3)] for level in design.spikes)
     return f"--depth {design.depth_scale:g} --width {design.width_scale:g} --spikes {spikes}"
 
 

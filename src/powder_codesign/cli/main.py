@@ -36,6 +36,9 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
               "Train (or resume) a policy (SAC, TQC, CrossQ or DroQ) for one design and seed; progress on stderr."),
     "tune-baseline": ("train", "tune_baseline_command",
                       "Tune the scripted baseline's gains for one design by a small search; the best gains and L."),
+    "validate": ("validate", "validate_command",
+                 "The twin against real-bench measurements: Spearman, Kendall and the error gap per powder and "
+                 "overall."),
 }
 
 

@@ -59,7 +59,8 @@ def task_from_options(materials: str | None, target_mg: float | None, load_mg: s
 
 ENV_OPTIONS = [
     click.option("--materials", default=None, metavar="A,B",
-                 help="Materials drawn per episode (default: sand, salt, sugar, semolina)."),
+                 help="Materials, comma-separated (default: sand, salt, sugar, semolina; in validate, every "
+                      "powder of the bench table)."),
     click.option("--target-mg", type=float, default=None, help=f"Target dose in mg (default {DEFAULT_TARGET_MG:g})."),
     click.option("--load-mg", default=None, metavar="LOW,HIGH",
                  help="Initial load of the standard tool in mg, scaled with capacity (default: a fill of "
