@@ -11,16 +11,15 @@ Markdown table (``table.md``). Progress goes to stderr.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 import time
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from powder_codesign import ToolDesign
+from powder_codesign.analysis.validation import BenchTable
 from powder_codesign.sim import PowderSim, fidelity_config, load_library
 from powder_codesign.sim.loading import brim_full_particles, settled_bed
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS, FILL
@@ -30,13 +29,6 @@ from powder_codesign.utils.io import atomic_write_json, atomic_write_text
 
 DESIGNS = ("standard", *(f"config-{i}" for i in range(1, 10)))
 POWDERS = ("sand", "salt", "sugar", "semolina")
-
-
-def paper_table() -> dict[tuple[str, str], float]:
-    """(design, material) → the paper's real-bench mean error (mg)."""
-    text = resources.files("powder_codesign").joinpath("data/paper_table1.csv").read_text()
-    rows = csv.DictReader(line for line in text.splitlines() if not line.startswith("#"))
-    return {(r["design"], r["material"]): float(r["error_mg"]) for r in rows}
 
 
 def max_steps(design: ToolDesign, material: str, fidelity: str) -> dict[str, float]:
@@ -80,7 +72,7 @@ def main(argv: list[str] | None = None) -> None:
     path = args.out / "table.json"
     rows = json.loads(path.read_text())["rows"] if path.exists() else []
     done = {(r["design"], r["material"]): r for r in rows}
-    paper = paper_table()
+    paper = BenchTable.shipped()
     actions = [list(a) for a in DEFAULT_ACTIONS]
     for name in args.designs.split(","):
         design = ToolDesign.preset(name)
@@ -91,7 +83,7 @@ def main(argv: list[str] | None = None) -> None:
             if not any(fresh.values()) and not missing:
                 continue
             start = time.perf_counter()
-            row["paper_mg"] = paper[(name, material)]
+            row["paper_mg"] = paper.measurement(design.key, material).error_mg
             for fidelity in ("low", "high"):
                 if fresh[fidelity]:  # (re)run: a row of other actions is stale
                     row[fidelity] = max_steps(design, material, fidelity)
