@@ -644,6 +644,8 @@ def validate(table: BenchTable, controllers: Mapping[str, ControllerSpec], *,
         the default task at the bench's target).
     :param progress: called with (episodes done, episodes in all) after each episode.
     """
+    from powder_codesign.train.evaluate import evaluate
+
     missing = [label for key, label in table.designs.items() if key not in controllers]
     if missing:
         raise InputError(f"controllers: no controller for {', '.join(missing)} of {table.source}")
@@ -662,8 +664,6 @@ def validate(table: BenchTable, controllers: Mapping[str, ControllerSpec], *,
     total = sum(len(table.materials_of(k)) * c.seeds * episodes_per_material for k, c in choices.items())
     done = 0
     rows = []
-    from powder_codesign.train.evaluate import evaluate
-
     for key, choice in choices.items():
         design_task = dataclasses.replace(base, materials=table.materials_of(key))
         errors: dict[str, list[list[float]]] = {m: [] for m in design_task.materials}
