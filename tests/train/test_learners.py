@@ -149,3 +149,21 @@ def test_learning_happens_at_a_small_scale(tmp_path, monkeypatch):
     after = evaluate(run.controller(), "standard", **protocol).score
     assert before == pytest.approx(2.0, abs=0.05)  # dispensed (next to) nothing
     assert after < 0.6 * before
+
+
+def test_demonstrations_fill_the_buffer_count_as_episodes_and_resume(tmp_path):
+    settings = LearnerSettings(demonstration_episodes=2, learning_starts_episodes=0, **{
+        k: v for k, v in TINY.items() if k != "learning_starts_episodes"})
+    whole = TrainingRun(tmp_path / "whole", "standard", seed=4, task=SMALL, settings=settings, checkpoint_every=4)
+    state = whole.train(4, progress=False)
+    assert (state["episodes"], state["transitions"], state["timesteps"]) == (4, 40, 20)  # 2 of them demonstrated
+    curve = whole._read_curve()
+    assert [e for e, _, _ in curve] == [1, 2, 3, 4] and max(err for _, _, err in curve[:2]) < 2.0  # they dosed
+    parts = TrainingRun(tmp_path / "parts", "standard", seed=4, task=SMALL, settings=settings, checkpoint_every=3)
+    parts.train(3, progress=False)
+    TrainingRun.from_folder(parts.folder).train(4, progress=False)
+    assert np.array_equal(_weights(whole.load_model()), _weights(parts.load_model()))
+    with pytest.raises(ValueError, match=r"budget_episodes: 1 is below demonstration_episodes \(2\)"):
+        TrainingRun(tmp_path / "short", "standard", task=SMALL, settings=settings).train(1, progress=False)
+    with pytest.raises(ValueError, match=r"demonstration_episodes: 3 must be a multiple of n_envs \(2\)"):
+        LearnerSettings(demonstration_episodes=3, n_envs=2)

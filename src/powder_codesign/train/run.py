@@ -263,6 +263,25 @@ class TrainingRun:
             raise InputError(f"task: {', '.join(changed)} differ from the task {self.folder} was trained on; "
                              f"resume with the same task or train into another folder")
 
+    def _demonstrate(self, model: Any, done: _Progress, budget: int,
+                     on_episode: Callable[[int, float], None] | None) -> None:
+        """A fresh run's demonstration episodes (``settings.demonstration_episodes``) into its replay buffer."""
+        episodes = self.settings.demonstration_episodes
+        if not episodes:
+            return
+        if budget < episodes:
+            raise InputError(f"budget_episodes: {budget} is below demonstration_episodes ({episodes}), which a "
+                             f"run starts with")
+        from powder_codesign.train.demonstrations import add_demonstrations
+
+        def record(material: str, error_mg: float) -> None:
+            done.episodes += 1
+            done.errors.append((done.episodes, material, error_mg))
+            if on_episode is not None:
+                on_episode(done.episodes, float(np.mean([e for _, _, e in done.errors[-20:]])))
+
+        add_demonstrations(model, self.make_env, episodes, self.settings.demonstration_noise, self.seed, record)
+
     def train(self, budget_episodes: int, warm_start: TrainingRun | None = None, progress: bool = True,
               on_episode: Callable[[int, float], None] | None = None, callbacks: Any = None) -> dict[str, Any]:
         """Train until *budget_episodes* episodes in all, resuming from the checkpoint if there is one.
@@ -322,6 +341,7 @@ class TrainingRun:
                 model.policy.load_state_dict(donor.policy.state_dict())
                 source = str(warm_start.folder)
             done = _Progress(0, budget_episodes)
+            self._demonstrate(model, done, budget_episodes, on_episode)
         label = f"{self.design.key} seed {self.seed}"
         theirs = _DeferredStop(extra)
         callback = CallbackList([_callback(done, label, progress, on_episode), theirs])

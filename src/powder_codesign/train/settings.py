@@ -43,6 +43,10 @@ class LearnerSettings:
     :param n_quantiles: quantiles per critic (TQC only).
     :param top_quantiles_to_drop: quantiles dropped per critic from the target (TQC only).
     :param n_critics: critic networks (SB3's 2; TQC's paper uses 5).
+    :param demonstration_episodes: episodes of the scripted baseline that fill a fresh run's replay buffer
+        before it learns (:mod:`~powder_codesign.train.demonstrations`: on the twin random actions never dose);
+        they count towards the budget. A multiple of ``n_envs``.
+    :param demonstration_noise: standard deviation of the Gaussian noise on the demonstrations' actions.
     :param n_envs: environments stepped together, each in its own process when more than one (SB3's
         ``SubprocVecEnv``; a run is reproducible for a given count, but runs with different counts differ).
         The checkpoint interval and the budget must be multiples of it.
@@ -64,6 +68,8 @@ class LearnerSettings:
     n_quantiles: int = 25
     top_quantiles_to_drop: int = 2
     n_critics: int = 2
+    demonstration_episodes: int = 0
+    demonstration_noise: float = 0.2
     n_envs: int = 1
     torch_threads: int = 1
 
@@ -75,9 +81,9 @@ class LearnerSettings:
             raise InputError(f"net_arch: {self.net_arch!r} must be positive integer layer widths, e.g. (256, 256)")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
         for name in ("batch_size", "gradient_steps", "torch_threads", "learning_starts_episodes", "n_quantiles",
-                     "top_quantiles_to_drop", "n_critics", "n_envs"):
+                     "top_quantiles_to_drop", "n_critics", "n_envs", "demonstration_episodes"):
             value = getattr(self, name)
-            low = 0 if name in ("learning_starts_episodes", "top_quantiles_to_drop") else 1
+            low = 0 if name in ("learning_starts_episodes", "top_quantiles_to_drop", "demonstration_episodes") else 1
             if not (_is_int(value) and value >= low):
                 raise InputError(f"{name}: {value!r} must be an integer ≥ {low}")
         if self.top_quantiles_to_drop >= self.n_quantiles:
@@ -87,6 +93,11 @@ class LearnerSettings:
             value = getattr(self, name)
             if not (_is_number(value) and low < value <= high and math.isfinite(value)):
                 raise InputError(f"{name}: {value!r} must be a number in ({low:g}, {high:g}]")
+        if self.demonstration_episodes % self.n_envs:
+            raise InputError(f"demonstration_episodes: {self.demonstration_episodes} must be a multiple of n_envs "
+                             f"({self.n_envs})")
+        if not (_is_number(self.demonstration_noise) and 0.0 <= self.demonstration_noise < math.inf):
+            raise InputError(f"demonstration_noise: {self.demonstration_noise!r} must be a finite number ≥ 0")
         if not (_is_number(self.critic_dropout) and 0.0 <= self.critic_dropout < 1.0):
             raise InputError(f"critic_dropout: {self.critic_dropout!r} must be a number in [0, 1)")
         if not isinstance(self.critic_layer_norm, (bool, np.bool_)):
@@ -109,10 +120,11 @@ class LearnerSettings:
     @property
     def label(self) -> str:
         """A short name for tables and plots: the algorithm (``droq`` for SAC with DroQ's critics), the
-        widths and the gradient steps, e.g. ``tqc 256x256 g4``."""
+        widths, the gradient steps and the demonstrations, e.g. ``tqc 256x256 g4 d10``."""
         name = "droq" if self.algorithm == "sac" and (self.critic_dropout > 0 or self.critic_layer_norm) \
             else self.algorithm
-        return f"{name} {'x'.join(map(str, self.net_arch))} g{self.gradient_steps}"
+        demos = f" d{self.demonstration_episodes}" if self.demonstration_episodes else ""
+        return f"{name} {'x'.join(map(str, self.net_arch))} g{self.gradient_steps}{demos}"
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any] | None, section: str = "learner") -> LearnerSettings:
