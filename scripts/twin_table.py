@@ -21,12 +21,13 @@ import numpy as np
 from powder_codesign import ToolDesign
 from powder_codesign.analysis.validation import BenchTable
 from powder_codesign.sim import PowderSim, fidelity_config, load_library
-from powder_codesign.sim.loading import brim_full_particles, settled_bed
-from powder_codesign.sim.rollout import DEFAULT_ACTIONS, FILL
+from powder_codesign.sim.loading import DEFAULT_FILL, brim_full_particles, settled_bed
+from powder_codesign.sim.rollout import DEFAULT_ACTIONS
 from powder_codesign.train.baseline import ScriptedController
 from powder_codesign.train.evaluate import evaluate
 from powder_codesign.utils.io import atomic_write_json, atomic_write_text
 
+FILL = sum(DEFAULT_FILL) / 2  # the middle of the task's default fill (SPEC §3)
 DESIGNS = ("standard", *(f"config-{i}" for i in range(1, 10)))
 POWDERS = ("sand", "salt", "sugar", "semolina")
 
