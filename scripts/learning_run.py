@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict
@@ -52,13 +53,27 @@ def _evaluate_all(controller: Any, design: str, episodes_per_material: int, task
     return out
 
 
+def _orphan_watch(parent: int) -> Any:
+    """An SB3 callback that stops training (at the next checkpoint) once the experiment's process is gone: a
+    killed experiment leaves no worker training on."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class StopIfOrphaned(BaseCallback):
+        def _on_step(self) -> bool:
+            return os.getppid() == parent
+
+    return StopIfOrphaned()
+
+
 def learner_job(out: str, name: str, settings: dict[str, Any], design: str, seed: int, episodes: int,
-                episodes_per_material: int) -> dict[str, Any]:
+                episodes_per_material: int, parent: int) -> dict[str, Any]:
     """Train one (learner, design, seed) to *episodes* and evaluate it in both fidelities."""
     run = TrainingRun(Path(out) / "runs" / name, design, seed, settings=LearnerSettings.from_dict(settings))
     start = time.monotonic()
     before = run.episodes
-    run.train(episodes, progress=True)
+    run.train(episodes, progress=True, callbacks=[_orphan_watch(parent)])
+    if os.getppid() != parent:
+        raise SystemExit(f"{run.folder}: the experiment is gone; stopped at {run.episodes} episodes")
     trained = time.monotonic() - start
     result = _evaluate_all(run.controller(), design, episodes_per_material, run.task)
     result.update(folder=str(run.folder), train_seconds=round(trained, 1), trained_episodes=episodes - before)
@@ -226,7 +241,7 @@ def main() -> None:
                 key = f"{name}/{design}/{seed}"
                 if key not in record["jobs"]:
                     pending[key] = (learner_job, str(args.out), name, asdict(settings), design, seed, args.episodes,
-                                    args.episodes_per_material)
+                                    args.episodes_per_material, os.getpid())
     print(f"{len(pending)} jobs to run, {args.workers} at a time: {', '.join(pending)}", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as pool:

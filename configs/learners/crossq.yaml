@@ -4,3 +4,6 @@
 algorithm: crossq
 learning_rate: 0.001
 net_arch: [256, 256]
+# Started from 10 episodes of the scripted baseline (see sac-demos.yaml): without them no learner doses.
+demonstration_episodes: 10
+learning_starts_episodes: 0

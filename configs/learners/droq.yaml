@@ -5,3 +5,6 @@ algorithm: sac
 critic_dropout: 0.01
 critic_layer_norm: true
 gradient_steps: 10
+# Started from 10 episodes of the scripted baseline (see sac-demos.yaml): without them no learner doses.
+demonstration_episodes: 10
+learning_starts_episodes: 0

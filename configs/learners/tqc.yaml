@@ -4,3 +4,6 @@ algorithm: tqc
 n_quantiles: 25
 top_quantiles_to_drop: 2
 gradient_steps: 4
+# Started from 10 episodes of the scripted baseline (see sac-demos.yaml): without them no learner doses.
+demonstration_episodes: 10
+learning_starts_episodes: 0
