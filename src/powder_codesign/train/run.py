@@ -48,6 +48,12 @@ class _Progress:
     budget: int
     errors: list[tuple[int, str, float]] = field(default_factory=list)
     started: float = field(default_factory=time.monotonic)
+    #: episodes the run had when this session of training started (for the rate)
+    resumed_at: int = -1
+
+    def __post_init__(self) -> None:
+        if self.resumed_at < 0:
+            self.resumed_at = self.episodes
 
 
 def _callback(progress: _Progress, label: str, show: bool, on_episode: Callable[[int, float], None] | None = None):
@@ -69,7 +75,7 @@ def _callback(progress: _Progress, label: str, show: bool, on_episode: Callable[
                 if on_episode is not None:
                     on_episode(progress.episodes, float(np.mean(recent)))
                 if show and (progress.episodes % 10 == 0 or progress.episodes == progress.budget):
-                    rate = len(progress.errors) / max(time.monotonic() - progress.started, 1e-9)
+                    rate = (progress.episodes - progress.resumed_at) / max(time.monotonic() - progress.started, 1e-9)
                     stderr_log(f"[{label}] episode {progress.episodes}/{progress.budget}  error (last 20) "
                                f"{np.mean(recent):.2f} mg  {rate:.2f} episodes/s")
             return True
