@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from powder_codesign import ToolDesign
-from powder_codesign.analysis.validation import BenchTable
+from powder_codesign.analysis.bench import BenchTable
 from powder_codesign.sim import PowderSim, fidelity_config, load_library
 from powder_codesign.sim.loading import DEFAULT_FILL, brim_full_particles, settled_bed
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS

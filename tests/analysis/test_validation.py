@@ -10,8 +10,8 @@ import pytest
 
 from powder_codesign import ToolDesign
 from powder_codesign.analysis.agreement import agreement
+from powder_codesign.analysis.bench import BenchTable
 from powder_codesign.analysis.validation import (
-    BenchTable,
     ControllerChoice,
     ValidationResult,
     ValidationRow,

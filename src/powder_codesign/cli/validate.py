@@ -8,6 +8,7 @@ from typing import Any
 import click
 
 from powder_codesign.analysis import validation
+from powder_codesign.analysis.bench import BenchTable
 from powder_codesign.cli.common import JSON_OPTION, emit, fidelity_option, out_option, progress, progress_bar
 from powder_codesign.cli.train import env_options, task_from_options
 from powder_codesign.env.task import DEFAULT_TARGET_MG, TaskConfig
@@ -84,8 +85,8 @@ def validate_command(table_file, controller, gains_folder, runs_root, designs, e
         raise click.UsageError(f"--controller {TUNED} needs --gains DIR, and --gains belongs to it alone")
     if (runs_root is not None) != (controller == POLICIES):
         raise click.UsageError(f"--controller {POLICIES} needs --runs DIR, and --runs belongs to it alone")
-    table = (validation.BenchTable.shipped() if table_file is None
-             else validation.BenchTable.read(table_file))
+    table = (BenchTable.shipped() if table_file is None
+             else BenchTable.read(table_file))
     table = table.select(_names(designs), _names(materials))
     extra = {TUNED: {"folder": gains_folder, "name": "--gains"}, POLICIES: {"root": runs_root, "name": "--runs"}}
     choices = CONTROLLERS[controller](table, **extra.get(controller, {}))
