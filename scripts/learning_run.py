@@ -156,8 +156,9 @@ def plot(record: dict[str, Any], path: Path) -> Path:
                 if entry is not None:
                     ax.axhline(entry["low"]["score_mg"], color="k", ls=style, lw=1, label=f"{label} L (low)")
             ax.set_xlabel(f"training {against}")
-            ax.set_ylabel("final error (mg)")
-            ax.set_ylim(0, 6)
+            ax.set_ylabel("final error (mg, log; 15: none dosed)")
+            ax.set_yscale("log")
+            ax.set_ylim(0.2, 20)
             ax.set_title(f"{design}: error against {against.split(' (')[0]}", fontsize=9)
             if col == 0:
                 ax.legend(fontsize=6.5, frameon=False, ncol=2)
@@ -204,6 +205,8 @@ def main() -> None:
     parser.add_argument("--gains", type=Path, default=None,
                         help="folder of tune-baseline results (<design key>.json) for the tuned baseline")
     parser.add_argument("--workers", type=int, default=2, help="jobs at a time (one process and thread each)")
+    parser.add_argument("--report-only", action="store_true",
+                        help="only redraw curves.png and table.md from OUT/results.json")
     args = parser.parse_args()
     designs = [d.strip() for d in args.designs.split(",") if d.strip()]
     seeds = [int(s) for s in args.seeds.split(",")]
@@ -221,15 +224,19 @@ def main() -> None:
     record.update(episodes=args.episodes, episodes_per_material=args.episodes_per_material,
                   evaluation_seed=EVALUATION_SEED,
                   designs=list(dict.fromkeys([*record.get("designs", []), *designs])),
-                  learners=list(dict.fromkeys([*record.get("learners", []), *learners])),
-                  command="python scripts/learning_run.py " + " ".join(
-                      f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if v is not None))
+                  learners=list(dict.fromkeys([*record.get("learners", []), *learners])))
+    if not args.report_only:
+        record["command"] = "python scripts/learning_run.py " + " ".join(
+            f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if v not in (None, False))
 
     def save() -> None:
         atomic_write_json(path, record)
         plot(record, args.out / "curves.png")
         atomic_write_text(args.out / "table.md", table(record))
 
+    if args.report_only:
+        save()
+        return
     pending: dict[str, tuple[Any, ...]] = {}
     for design in designs:
         for label, gains in (("baseline", None), ("tuned baseline", _tuned_gains(args.gains, design))):
