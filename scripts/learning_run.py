@@ -76,7 +76,8 @@ def learner_job(out: str, name: str, settings: dict[str, Any], design: str, seed
         raise SystemExit(f"{run.folder}: the experiment is gone; stopped at {run.episodes} episodes")
     trained = time.monotonic() - start
     result = _evaluate_all(run.controller(), design, episodes_per_material, run.task)
-    result.update(folder=str(run.folder), train_seconds=round(trained, 1), trained_episodes=episodes - before)
+    result.update(folder=str(run.folder), train_seconds=round(trained, 1), trained_episodes=episodes - before,
+                  curve_mg=_training_errors(run.folder))
     return result
 
 
@@ -101,11 +102,16 @@ def _tuned_gains(folder: Path | None, design: str) -> dict[str, float] | None:
 
 
 # ------------------------------------------------------------------------------ figures and tables
-def _mean_curve(folders: list[Path], episodes: int, window: int = 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _training_errors(folder: Path) -> list[float]:
+    """Every training episode's final error (mg) of the run in *folder*, in order."""
+    return [float(e) for e in read_curve_csv(_curve_file(folder))[1]]
+
+
+def _mean_curve(curves_mg: list[list[float]], episodes: int, window: int = 20
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The seeds' running means of the training error (x, mean over seeds, sd over seeds)."""
     curves = []
-    for folder in folders:
-        _, errors = read_curve_csv(_curve_file(folder))
+    for errors in curves_mg:
         errors = np.asarray(errors[:episodes], dtype=float)
         if len(errors) >= window:
             curves.append(np.convolve(errors, np.ones(window) / window, mode="valid"))
@@ -122,9 +128,18 @@ def _curve_file(folder: Path) -> Path:
     return checkpoint.file(folder, "curve.csv")
 
 
-def plot(record: dict[str, Any], path: Path) -> Path:
+def _unfinished(runs: Path, name: str, design: str) -> list[Path]:
+    """Folders of *name*'s runs of *design* that have a checkpoint but no evaluation yet."""
+    from powder_codesign.morphology import ToolDesign
+
+    return sorted(f for f in (runs / name / ToolDesign.preset(design).key).glob("seed-*")
+                  if (f / "checkpoint.json").exists())
+
+
+def plot(record: dict[str, Any], path: Path, runs: Path) -> Path:
     """Per design: the training error (20-episode running mean, mean ± sd over seeds) against episodes and
-    against training wall time, the evaluated L (low fidelity) per seed, and the baselines' L."""
+    against training wall time, the evaluated L (low fidelity) per seed, and the baselines' L; a learner
+    with no evaluated run yet is drawn from its unfinished runs' curves (*runs*: ``OUT/runs``, dashed)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -139,14 +154,16 @@ def plot(record: dict[str, Any], path: Path) -> Path:
             ax = axes[row, col]
             for k, name in enumerate(record["learners"]):
                 jobs = [j for key, j in record["jobs"].items() if key.startswith(f"{name}/{design}/")]
-                if not jobs:
-                    continue
-                x, mean, sd = _mean_curve([Path(j["folder"]) for j in jobs], record["episodes"])
-                if not len(x):
-                    continue
-                seconds = np.mean([j["train_seconds"] / max(j["trained_episodes"], 1) for j in jobs])
+                curves = [j["curve_mg"] if "curve_mg" in j else _training_errors(Path(j["folder"])) for j in jobs] \
+                    or [_training_errors(f) for f in _unfinished(runs, name, design)]
+                x, mean, sd = _mean_curve(curves, record["episodes"])
+                if not len(x) or (col == 1 and not jobs):
+                    continue  # no wall time without a finished job's clock
+                label = f"{name} (training, {len(curves)} seed{'s' * (len(curves) > 1)}" + \
+                    (")" if jobs else f", unfinished: {x[-1]} episodes)")
+                seconds = np.mean([j["train_seconds"] / max(j["trained_episodes"], 1) for j in jobs]) if jobs else 0
                 xs = x if col == 0 else x * seconds / 60
-                ax.plot(xs, mean, color=f"C{k}", lw=1.4, label=f"{name} (training, {len(jobs)} seeds)")
+                ax.plot(xs, mean, color=f"C{k}", lw=1.4, ls="-" if jobs else "--", label=label)
                 ax.fill_between(xs, mean - sd, mean + sd, color=f"C{k}", alpha=0.15, lw=0)
                 evaluated = [j["low"]["score_mg"] for j in jobs]
                 at = record["episodes"] if col == 0 else record["episodes"] * seconds / 60
@@ -205,6 +222,7 @@ def main() -> None:
     parser.add_argument("--gains", type=Path, default=None,
                         help="folder of tune-baseline results (<design key>.json) for the tuned baseline")
     parser.add_argument("--workers", type=int, default=2, help="jobs at a time (one process and thread each)")
+    parser.add_argument("--runs", type=Path, default=None, help="folder of the training runs (default OUT/runs)")
     parser.add_argument("--report-only", action="store_true",
                         help="only redraw curves.png and table.md from OUT/results.json")
     args = parser.parse_args()
@@ -231,7 +249,7 @@ def main() -> None:
 
     def save() -> None:
         atomic_write_json(path, record)
-        plot(record, args.out / "curves.png")
+        plot(record, args.out / "curves.png", args.runs or args.out / "runs")
         atomic_write_text(args.out / "table.md", table(record))
 
     if args.report_only:
