@@ -3,9 +3,10 @@
 On the twin a random policy never doses: the micro-spoon pours only once it is tilted by 25–40°, and ten
 uniform random pitch changes of at most ±5° (clipped at level) rarely get there, so a learner that starts
 from random actions sees no reward at all (measured on the standard tool: SAC dispensed nothing in 328 of its
-330 episodes, DroQ at most 0.05 mg in any of its first 140; docs/train.md). An off-policy learner can learn from any behaviour's
-transitions, so a few episodes of the scripted controller, with Gaussian noise on its actions for variety,
-give the critics rewarded transitions from the start (as RLPD, Ball et al. 2023, starts from prior data).
+330 episodes, DroQ at most 0.05 mg in any of its first 140; docs/train.md). An off-policy learner can learn
+from any behaviour's transitions, so a few episodes of the scripted controller, with Gaussian noise on its
+actions for variety, give the critics rewarded transitions from the start (as RLPD, Ball et al. 2023,
+starts from prior data).
 They are training episodes like the others: they count towards the budget and the learning curve.
 """
 
