@@ -85,8 +85,7 @@ def baseline_job(gains: dict[str, float] | None, design: str, episodes_per_mater
     """The scripted baseline (default or tuned *gains*) on the evaluation episodes, in both fidelities."""
     controller = ScriptedController(**(gains or {}))
     result = _evaluate_all(controller, design, episodes_per_material, TaskConfig())
-    result["gains"] = {"hold_fraction": controller.hold_fraction, "ease": controller.ease,
-                       "overshoot": controller.overshoot}
+    result["gains"] = controller.gains
     return result
 
 
