@@ -55,6 +55,10 @@ class _Progress:
         if self.resumed_at < 0:
             self.resumed_at = self.episodes
 
+    def recent_error(self) -> float:
+        """The mean final error (mg) of the last 20 episodes."""
+        return float(np.mean([e for _, _, e in self.errors[-20:]]))
+
 
 def _callback(progress: _Progress, label: str, show: bool, on_episode: Callable[[int, float], None] | None = None):
     from stable_baselines3.common.callbacks import BaseCallback
@@ -71,13 +75,13 @@ def _callback(progress: _Progress, label: str, show: bool, on_episode: Callable[
                 progress.errors.append((progress.episodes, info["material"], error))
                 self.logger.record("weighing/error_mg", error)
                 self.logger.record("weighing/episodes", progress.episodes)
-                recent = [e for _, _, e in progress.errors[-20:]]
+                recent = progress.recent_error()
                 if on_episode is not None:
-                    on_episode(progress.episodes, float(np.mean(recent)))
+                    on_episode(progress.episodes, recent)
                 if show and (progress.episodes % 10 == 0 or progress.episodes == progress.budget):
                     rate = (progress.episodes - progress.resumed_at) / max(time.monotonic() - progress.started, 1e-9)
                     stderr_log(f"[{label}] episode {progress.episodes}/{progress.budget}  error (last 20) "
-                               f"{np.mean(recent):.2f} mg  {rate:.2f} episodes/s")
+                               f"{recent:.2f} mg  {rate:.2f} episodes/s")
             return True
 
     return EpisodeLogger()
@@ -284,7 +288,7 @@ class TrainingRun:
             done.episodes += 1
             done.errors.append((done.episodes, material, error_mg))
             if on_episode is not None:
-                on_episode(done.episodes, float(np.mean([e for _, _, e in done.errors[-20:]])))
+                on_episode(done.episodes, done.recent_error())
 
         add_demonstrations(model, self.make_env, episodes, self.settings.demonstration_noise, self.seed, record)
 
