@@ -25,7 +25,10 @@ from powder_codesign.deploy import (
 
 pytestmark = pytest.mark.timeout(20)
 
-TIMEOUT_S = 0.3
+# A reply is waited for this long: generous, so a loaded CI machine that starves the simulator's thread for a
+# moment does not turn a garbled-reply test into a timeout. Tests where silence is the point use SILENCE_S.
+TIMEOUT_S = 5.0
+SILENCE_S = 0.3
 
 
 @pytest.fixture
@@ -238,28 +241,31 @@ def test_device_error(sim: SimulatedSartorius, balance: SartoriusBalance) -> Non
     assert info.value.code == "302"
 
 
-def test_silent_balance_times_out(sim: SimulatedSartorius, balance: SartoriusBalance) -> None:
+def test_silent_balance_times_out(sim: SimulatedSartorius) -> None:
     sim.silent = True
-    start = time.monotonic()
-    with pytest.raises(BalanceTimeout, match=rf"no reply from the balance on '{re.escape(sim.port)}' within 0\.3 s"):
-        balance.read()
-    elapsed = time.monotonic() - start
-    assert TIMEOUT_S <= elapsed < TIMEOUT_S + 1.0
-    assert sim.commands.count("P") == 1  # a timeout is not retried
-    sim.silent = False
-    assert balance.read().mass_mg == 0.0
+    with connect(sim, timeout=SILENCE_S) as balance:
+        start = time.monotonic()
+        expected = rf"no reply from the balance on '{re.escape(sim.port)}' within 0\.3 s"
+        with pytest.raises(BalanceTimeout, match=expected):
+            balance.read()
+        elapsed = time.monotonic() - start
+        assert SILENCE_S <= elapsed < SILENCE_S + 1.0
+        assert sim.commands.count("P") == 1  # a timeout is not retried
+        sim.silent = False
+        assert balance.read().mass_mg == 0.0
 
 
-def test_failing_mass_source_leaves_the_print_unanswered(sim: SimulatedSartorius, balance: SartoriusBalance) -> None:
+def test_failing_mass_source_leaves_the_print_unanswered(sim: SimulatedSartorius) -> None:
     def broken() -> float:
         raise RuntimeError("sensor unplugged")
 
     sim.set_mass(broken)
-    with pytest.raises(BalanceTimeout):
-        balance.read()
-    assert [str(e) for e in sim.errors] == ["sensor unplugged"]
-    sim.set_mass(2.0)
-    assert balance.read().mass_mg == 2.0
+    with connect(sim, timeout=SILENCE_S) as balance:
+        with pytest.raises(BalanceTimeout):
+            balance.read()
+        assert [str(e) for e in sim.errors] == ["sensor unplugged"]
+        sim.set_mass(2.0)
+        assert balance.read().mass_mg == 2.0
 
 
 def test_closed_simulator_is_a_disconnection(sim: SimulatedSartorius, balance: SartoriusBalance) -> None:
@@ -273,7 +279,7 @@ def test_closed_simulator_is_a_disconnection(sim: SimulatedSartorius, balance: S
 
 def test_nonexistent_port() -> None:
     with pytest.raises(BalanceDisconnected, match="cannot open the balance port '/dev/no-such-balance'"):
-        SartoriusBalance(SartoriusConfig(port="/dev/no-such-balance", timeout=TIMEOUT_S))
+        SartoriusBalance(SartoriusConfig(port="/dev/no-such-balance", timeout=SILENCE_S))
 
 
 def test_closed_driver(sim: SimulatedSartorius) -> None:

@@ -62,11 +62,17 @@ class TiltUntilDone:
 
 
 @pytest.fixture
-def twin() -> Iterator[tuple[SimulatedRobot, SimulatedSartorius, SartoriusBalance]]:
+def reply_timeout_s() -> float:
+    """How long the driver waits for a reply: generous, so a loaded machine does not fail a test."""
+    return 5.0
+
+
+@pytest.fixture
+def twin(reply_timeout_s: float) -> Iterator[tuple[SimulatedRobot, SimulatedSartorius, SartoriusBalance]]:
     """The twin (300 particles, 15 mg) on a simulated Sartorius that weighs what it dispensed."""
     with SimulatedRobot.from_design("standard", FREE, n_particles=300, settle_after_incline=False) as robot, \
             SimulatedSartorius(robot.mass_source(vial_mg=12_000.0), decimals=5) as pan, \
-            SartoriusBalance(SartoriusConfig(port=pan.port, timeout=0.3, confirm_s=2.0)) as balance:
+            SartoriusBalance(SartoriusConfig(port=pan.port, timeout=reply_timeout_s, confirm_s=5.0)) as balance:
         yield robot, pan, balance
 
 
@@ -99,6 +105,7 @@ def test_a_dose_with_the_twin_on_the_simulated_balance(twin, tmp_path):
     assert result.to_dict()["steps"] == rows
 
 
+@pytest.mark.parametrize("reply_timeout_s", [0.3])  # silence is the point: do not wait long for it
 def test_a_balance_that_goes_silent_stops_the_dose_and_keeps_the_log(twin, tmp_path):
     robot, pan, balance = twin
     log = tmp_path / "dose.csv"

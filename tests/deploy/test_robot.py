@@ -386,7 +386,7 @@ def test_simulated_balance_reads_the_dose_through_the_sbi_driver(robot: Simulate
     # an empty 12 g vial on a semi-micro balance (0.01 mg display), read through pyserial on a pty
     with (
         SimulatedSartorius(robot.mass_source(vial_mg=12_000.0), decimals=5) as pan,
-        SartoriusBalance(SartoriusConfig(port=pan.port, timeout=0.5)) as balance,
+        SartoriusBalance(SartoriusConfig(port=pan.port, timeout=5.0)) as balance,
     ):
         balance.tare()
         assert balance.read().mass_mg == 0.0
