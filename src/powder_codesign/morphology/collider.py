@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 SHAPE_FIELDS = (
     "a",
@@ -195,10 +195,14 @@ def tool_sdf(px: float, py: float, pz: float, shape: np.ndarray, rects: np.ndarr
     return max(solid, -d_ell)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def tool_sdf_many(points: np.ndarray, shape: np.ndarray, rects: np.ndarray) -> np.ndarray:
-    """:func:`tool_sdf` for an (n, 3) array of points."""
+    """:func:`tool_sdf` for an (n, 3) array of points.
+
+    Serial on purpose: a parallel kernel starts numba's OpenMP threads, which set PyTorch's (the same OpenMP
+    runtime) to all cores, and two trainings side by side then ran their updates up to ten times slower. A
+    design's SDF grid takes well under a second on one thread."""
     out = np.empty(points.shape[0])
-    for i in prange(points.shape[0]):
+    for i in range(points.shape[0]):
         out[i] = tool_sdf(points[i, 0], points[i, 1], points[i, 2], shape, rects)
     return out

@@ -38,6 +38,8 @@ from powder_codesign.utils.log import stderr_log
 
 #: Episodes between checkpoints unless told (rounded up to a multiple of the environments stepped together).
 DEFAULT_CHECKPOINT_EVERY = 5
+#: Settings a warm start copies networks across: donor and run must share them.
+SHAPE_FIELDS = ("algorithm", "net_arch", "n_critics", "n_quantiles", "critic_dropout", "critic_layer_norm")
 
 
 @dataclass
@@ -60,11 +62,18 @@ class _Progress:
         return float(np.mean([e for _, _, e in self.errors[-20:]]))
 
 
-def _callback(progress: _Progress, label: str, show: bool, on_episode: Callable[[int, float], None] | None = None):
+def _callback(progress: _Progress, label: str, show: bool, on_episode: Callable[[int, float], None] | None = None,
+              threads: int = 1):
+    import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
     class EpisodeLogger(BaseCallback):
         """Records each episode's final error (learning curve, TensorBoard) and prints progress."""
+
+        def _on_training_start(self) -> None:
+            # after SB3 reset the environments: native code they start (an OpenMP runtime PyTorch shares) may
+            # have set PyTorch to all cores, and trainings side by side then oversubscribe the machine
+            torch.set_num_threads(threads)
 
         def _on_step(self) -> bool:
             for done, info in zip(self.locals["dones"], self.locals["infos"]):
@@ -207,7 +216,7 @@ class TrainingRun:
     # ------------------------------------------------------------------------------ training
     def _check_donor(self, donor: TrainingRun) -> None:
         """A warm start copies networks: the donor's must have this run's shape."""
-        for name in ("algorithm", "net_arch", "n_critics", "n_quantiles", "critic_dropout", "critic_layer_norm"):
+        for name in SHAPE_FIELDS:
             if getattr(donor.settings, name) != getattr(self.settings, name):
                 raise InputError(f"warm_start: {donor.folder} was trained with {name} "
                                  f"{getattr(donor.settings, name)!r}, this run has {getattr(self.settings, name)!r}; "
@@ -298,7 +307,8 @@ class TrainingRun:
 
         :param budget_episodes: episodes in all (a multiple of ``settings.n_envs``).
         :param warm_start: a trained run (usually of a similar design) whose networks start this one (only
-            for a run without a checkpoint; its replay buffer is not copied; same algorithm and widths).
+            for a run without a checkpoint; its replay buffer is not copied, and no demonstrations are played;
+            same algorithm and widths).
         :param progress: log a line every 10 episodes.
         :param on_episode: called after each episode with the episodes done and the mean final error of the
             last 20 (mg): for a progress bar.
@@ -351,10 +361,11 @@ class TrainingRun:
                 model.policy.load_state_dict(donor.policy.state_dict())
                 source = str(warm_start.folder)
             done = _Progress(0, budget_episodes)
-            self._demonstrate(model, done, budget_episodes, on_episode)
+            if warm_start is None:  # a warm-started policy doses already: demonstrations would only cost episodes
+                self._demonstrate(model, done, budget_episodes, on_episode)
         label = f"{self.design.key} seed {self.seed}"
         theirs = _DeferredStop(extra)
-        callback = CallbackList([_callback(done, label, progress, on_episode), theirs])
+        callback = CallbackList([_callback(done, label, progress, on_episode, self.settings.torch_threads), theirs])
         try:
             while done.episodes < budget_episodes:
                 chunk = min(self.checkpoint_every - done.episodes % self.checkpoint_every,
