@@ -4,18 +4,15 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from powder_codesign import ToolDesign
 from powder_codesign.cli.search import search_demo
-from powder_codesign.search import preset, run_grid
-from tests.search.conftest import TINY_LEARNER
+from powder_codesign.search import run_grid
+from tests.search.conftest import small_demo
 from tests.sim.conftest import _bed_cache  # noqa: F401  (settled beds cached once per session)
-
-SALT = replace(preset("demo").task, materials=("salt",))
 
 GRID_DESIGNS = ("grid-d0.7-w0.7-manual", "grid-d1.5-w0.7-manual")
 
@@ -24,13 +21,14 @@ GRID_DESIGNS = ("grid-d0.7-w0.7-manual", "grid-d1.5-w0.7-manual")
 def demo_run(tmp_path_factory) -> tuple[Path, dict]:
     """The demo's similarity-BOHB search (``powder-codesign demo``) cut to 2 episodes, with the report it writes."""
     out = tmp_path_factory.mktemp("demo") / "search"
-    return out, search_demo(out, budget_episodes=2)
+    config = small_demo(eval_episodes=1, challengers=200, n_initial=4, min_trials=3)
+    return out, search_demo(out, budget_episodes=2, config=config, compare_episodes=1)
 
 
 @pytest.fixture(scope="session")
 def grid_run(tmp_path_factory) -> Path:
     """A grid run of two designs, two seeds each, evaluated in both fidelities."""
-    config = replace(preset("demo"), task=SALT, eval_episodes=1, learner=TINY_LEARNER, grid_budget=4, grid_seeds=2,
+    config = small_demo(eval_episodes=1, grid_budget=4, grid_seeds=2,
                      grid_fidelities=("low", "high"))
     out = tmp_path_factory.mktemp("grid") / "grid"
     run_grid(config, out, designs=[ToolDesign.preset(name) for name in GRID_DESIGNS], log=lambda m: None)

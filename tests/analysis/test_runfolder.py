@@ -9,9 +9,10 @@ import pytest
 
 from powder_codesign import ToolDesign
 from powder_codesign.analysis import kpca, load_run
-from powder_codesign.search import Registry, preset
+from powder_codesign.search import Registry
 from powder_codesign.search.run import prepare_run
 from tests.analysis.handmade import add, search_folder
+from tests.search.conftest import small_demo
 
 
 def test_a_folder_that_is_not_a_run_is_refused_with_what_is_allowed(tmp_path):
@@ -59,7 +60,7 @@ def test_a_summary_behind_the_records_marks_a_resumed_run_in_progress(tmp_path):
 
 def test_a_grid_run_with_designs_to_go_is_partial(tmp_path):
     names = [ToolDesign.preset("standard").key, ToolDesign.preset("config-2").key]
-    prepare_run(tmp_path, preset("demo"), "grid", False, extra={"designs": names})
+    prepare_run(tmp_path, small_demo(), "grid", False, extra={"designs": names})
     add(Registry(tmp_path), "standard", 9, [1.0], [1.5], kind="grid")
     (tmp_path / "results.json").write_text(json.dumps({"results": [{}]}))
     run = load_run(tmp_path)

@@ -86,13 +86,19 @@ def test_demo_designs_exports_both_designs_and_their_similarity(tmp_path):
     assert (tmp_path / "simbohb-b.stl").exists() and (tmp_path / "standard.png").exists()
 
 
-def test_demo_runs_the_search_and_prints_the_best_design_its_stl_and_report(tmp_path):
-    proc = run("demo", "--out", str(tmp_path), "--budget-episodes", "2", "--json")
+@pytest.mark.slow  # about a minute on a quiet machine, three on a busy one (tests/analysis runs the same code small)
+def test_demo_runs_the_search_and_prints_the_best_design_against_the_standard_tool(tmp_path):
+    # the real demo settings (the shipped base policy, two Dask workers), cut to one trial of one episode
+    proc = run("demo", "--out", str(tmp_path), "--budget-episodes", "1", "--compare-episodes", "1", "--json")
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
-    assert result["episodes_spent"] == 2 and result["similarity"] is True
+    assert result["episodes_spent"] == 1 and result["similarity"] is True
     best = result["best"][0]
     trials = [json.loads(line) for line in (tmp_path / "search" / "trials.jsonl").read_text().splitlines()]
     assert best["error_mg"] == min(t["score"] for t in trials if t["kind"] == "trial")
+    assert [t["base"] for t in trials] == ["d1.00-w1.00-s00000000000000"]  # it started from the shipped policy
+    comparison = result["comparison"]
+    assert comparison["best"]["key"] == best["key"] and comparison["standard"]["key"] == "d1.00-w1.00-s00000000000000"
+    assert len(comparison["standard"]["errors"]["sand"]) == 1 and comparison["settings"]["fidelity"] == "high"
     assert Path(best["stl"]).exists() and Path(result["report"]).exists()
     assert "search" in proc.stderr  # progress goes to stderr

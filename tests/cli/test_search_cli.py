@@ -7,6 +7,8 @@ import os
 import subprocess
 import sys
 
+from tests.search.conftest import SMALL_DEMO_YAML
+
 
 def run(*args: str, env=None) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "powder_codesign.cli.main", *args], capture_output=True,
@@ -29,8 +31,7 @@ def test_bad_options_fail_in_one_line(tmp_path):
 def test_grid_and_search_with_a_settings_file(tmp_path):
     env = dict(os.environ, POWDER_CODESIGN_CACHE=str(tmp_path / "cache"))
     settings = tmp_path / "tiny.yaml"
-    settings.write_text("preset: demo\nmaterials: [salt]\neval_episodes: 1\ngrid_budget: 1\nn_initial: 2\n"
-                        "challengers: 100\nsac: {net_arch: [16, 16], batch_size: 16}\n")
+    settings.write_text(SMALL_DEMO_YAML + "eval_episodes: 1\ngrid_budget: 1\nn_initial: 2\nchallengers: 100\n")
     proc = run("grid", "--config", str(settings), "--designs", "standard", "--out", str(tmp_path / "grid"), "--json",
                env=env)
     assert proc.returncode == 0, proc.stderr

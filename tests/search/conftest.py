@@ -6,12 +6,27 @@ from dataclasses import replace
 
 import pytest
 
-from powder_codesign.search import Objective, preset
+from powder_codesign.env.task import TaskConfig
+from powder_codesign.search import Objective, SearchConfig, preset
 from powder_codesign.train import LearnerSettings
 
-SALT = replace(preset("demo").task, materials=("salt",))
+SALT = TaskConfig(load_mg=(6.0, 8.0), target_mg=2.0, materials=("salt",))  # a small load: few particles
 
 TINY_LEARNER = LearnerSettings(net_arch=(16, 16), batch_size=16, learning_starts_episodes=1)
+
+
+#: :func:`small_demo` as the lines of a settings file (tests of the command line append their own).
+SMALL_DEMO_YAML = ("preset: demo\nbase_policy: null\nworkers: 1\ncheckpoint_every: 10\ntarget_mg: 2\n"
+                   "load_mg: [6, 8]\nmaterials: [salt]\nlearner: {net_arch: [16, 16], batch_size: 16, "
+                   "critic_dropout: 0, critic_layer_norm: false, gradient_steps: 1, learning_starts_episodes: 1}\n")
+
+
+def small_demo(**changes) -> SearchConfig:
+    """The demo preset's budgets (rungs 1, 3, 9) on the tiny task and learner, from scratch, trials in this
+    process: what the search tests run."""
+    settings = {"task": SALT, "learner": TINY_LEARNER, "base_policy": None, "workers": 1, "checkpoint_every": 10,
+                "total_episodes": 120}
+    return replace(preset("demo"), **{**settings, **changes})
 
 
 @pytest.fixture(autouse=True)
@@ -22,8 +37,7 @@ def _bed_cache(tmp_path, monkeypatch):
 @pytest.fixture
 def tiny():
     """Real training and evaluation at the smallest sizes."""
-    return replace(preset("demo"), task=SALT, eval_episodes=1, learner=TINY_LEARNER, challengers=200,
-                   n_initial=4, min_trials=3)
+    return small_demo(eval_episodes=1, challengers=200, n_initial=4, min_trials=3)
 
 
 def fake_score(design) -> float:

@@ -12,7 +12,8 @@ def test_presets():
     assert (paper.eta, paper.b_min, paper.b_max, paper.n_seeds, paper.total_episodes) == (3, 330, 3000, 2, 200_000)
     assert paper.grid_warm_start and paper.rungs == (333, 1000, 3000)
     demo = preset("demo")
-    assert demo.rungs == (1, 3, 9) and demo.use_similarity and demo.task.load_mg == (6.0, 8.0)
+    assert demo.rungs == (1, 3, 9) and demo.use_similarity and demo.task == paper.task  # the paper's task
+    assert (demo.base_policy, demo.workers, demo.learner.critic_layer_norm) == ("droq-standard", 2, True)
     with pytest.raises(ValueError, match=r"preset: 'fast'.*demo, paper"):
         preset("fast")
 

@@ -15,16 +15,14 @@ from tests.killing import kill_at_random_moments
 ROOT = Path(__file__).resolve().parents[2]
 SEARCH = """
 import sys
-from dataclasses import replace
 from pathlib import Path
-from powder_codesign.search import preset, run_search
-from tests.search.conftest import install_fake
+from powder_codesign.search import run_search
+from tests.search.conftest import install_fake, small_demo
 
-SALT = replace(preset("demo").task, materials=("salt",))
 install_fake()
 out = Path(sys.argv[1])
-config = replace(preset("demo"), task=SALT, eval_episodes=1, challengers=200, n_initial=4, min_trials=3,
-                 total_episodes=60, use_similarity=True)
+config = small_demo(eval_episodes=1, challengers=200, n_initial=4, min_trials=3, total_episodes=60,
+                    use_similarity=True)
 run_search(config, out, resume=(out / "run.json").exists(), log=lambda m: None)
 """
 KILLS = 4

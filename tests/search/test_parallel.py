@@ -18,9 +18,9 @@ import pytest
 
 from powder_codesign.search import Registry, run_search
 from powder_codesign.utils.lock import holder
+from tests.search.conftest import SMALL_DEMO_YAML
 
-TINY = ("preset: demo\nmaterials: [salt]\neval_episodes: 1\nn_initial: 3\nmin_trials: 3\nchallengers: 200\n"
-        "use_similarity: false\nsac: {net_arch: [16, 16], batch_size: 16}\n")
+TINY = SMALL_DEMO_YAML + "eval_episodes: 1\nn_initial: 3\nmin_trials: 3\nchallengers: 200\nuse_similarity: false\n"
 TOTAL = 6  # six 1-episode trials of Hyperband's first rung (it holds 9), whatever order they finish in
 DEADLINE_S = 240
 

@@ -167,3 +167,7 @@ def test_demonstrations_fill_the_buffer_count_as_episodes_and_resume(tmp_path):
         TrainingRun(tmp_path / "short", "standard", task=SMALL, settings=settings).train(1, progress=False)
     with pytest.raises(ValueError, match=r"demonstration_episodes: 3 must be a multiple of n_envs \(2\)"):
         LearnerSettings(demonstration_episodes=3, n_envs=2)
+    # a warm-started run copies a policy that doses already: it plays no demonstrations, all episodes learn
+    warm = TrainingRun(tmp_path / "warm", "config-2", task=SMALL, settings=settings)
+    state = warm.train(1, warm_start=whole, progress=False)
+    assert (state["episodes"], state["transitions"], state["timesteps"]) == (1, 10, 10)

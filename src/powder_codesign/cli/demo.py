@@ -20,18 +20,24 @@ DEMO_DESIGNS = ("standard", "simbohb-b")
 @click.option("--budget-episodes", type=click.IntRange(min=1), default=None,
               help="Total training episodes of the search (default: the demo preset's).")
 @click.option("--seed", type=int, default=None, help="Seed of the search (default: the demo settings', 0).")
+@click.option("--compare-episodes", type=click.IntRange(min=0), default=3, show_default=True,
+              help="Episodes per powder of the best design against the standard tool in high fidelity (0: none).")
 @JSON_OPTION
-def demo(out: Path, designs_only: bool, budget_episodes: int | None, seed: int | None, as_json: bool) -> None:
-    """The co-design job on its embedded defaults: a short similarity-BOHB search.
+def demo(out: Path, designs_only: bool, budget_episodes: int | None, seed: int | None, compare_episodes: int,
+         as_json: bool) -> None:
+    """A short co-design search on its defaults, then its best tool against the standard one.
 
-    The search runs on the ``demo`` settings (minutes) in OUT/search, resumed if it exists; prints the best
-    design, its error, its STL and the run's report.
+    The search runs on the ``demo`` settings (about ten minutes on two cores) in OUT/search, resumed if it
+    exists: its trials fine-tune the shipped DroQ policy of the standard tool. Then the standard tool is
+    trained as the best design was and both are evaluated on the same high-fidelity episodes. Prints the best
+    design, its STL, both errors and the run's report.
 
     With ``--designs``: export and render the standard tool and the paper's design B; print their figures."""
     if not designs_only:
         from powder_codesign.cli.search import human_demo, search_demo
 
-        emit(search_demo(out / "search", budget_episodes, seed), as_json, human_demo)
+        emit(search_demo(out / "search", budget_episodes, seed, compare_episodes=compare_episodes), as_json,
+             human_demo)
         return
     designs = {name: ToolDesign.preset(name) for name in DEMO_DESIGNS}
     exported = {name: export_design(d, out, name=name) for name, d in designs.items()}

@@ -17,7 +17,7 @@ from powder_codesign.cli.common import run_cli
 #: name → (module, attribute, one-line help). The one-line help is what ``--help`` lists without importing
 #: the module; tests/cli/test_vocabulary.py checks it is the command's own first docstring line.
 COMMANDS: dict[str, tuple[str, str, str]] = {
-    "demo": ("demo", "demo", "The co-design job on its embedded defaults: a short similarity-BOHB search."),
+    "demo": ("demo", "demo", "A short co-design search on its defaults, then its best tool against the standard one."),
     "deploy": ("deploy", "deploy_command", "Dispense one dose in the closed loop: balance → policy → robot."),
     "design": ("design", "design", "Tool designs: show their figures, export STL/PNG/JSON, list the presets."),
     "evaluate": ("train", "evaluate_command",

@@ -118,21 +118,28 @@ def _design(name: str) -> ToolDesign:
     return ToolDesign.preset(name)
 
 
-def search_demo(out: Path, budget_episodes: int | None = None, seed: int | None = None) -> dict[str, Any]:
-    """A short similarity-BOHB search on the ``demo`` preset in *out* (an existing demo run is resumed), and
-    its report in ``out/report``."""
+def search_demo(out: Path, budget_episodes: int | None = None, seed: int | None = None,
+                config: SearchConfig | None = None, compare_episodes: int = 3) -> dict[str, Any]:
+    """A short similarity-BOHB search on the ``demo`` preset (or *config*) in *out* (an existing demo run is
+    resumed), the best design against the standard tool on the same high-fidelity episodes (E =
+    *compare_episodes* per material; 0: no comparison), and the run's report in ``out/report``."""
     import time
 
     from powder_codesign.analysis import report
     from powder_codesign.search import run_search
+    from powder_codesign.search.comparison import compare_with_standard
 
-    config = preset("demo")
+    config = config or preset("demo")
     if budget_episodes is not None:
         config = replace(config, total_episodes=budget_episodes)
     if seed is not None:
         config = replace(config, seed=seed)
     started = time.monotonic()
-    summary = run_search(config, out, resume=True, log=progress)
+    with progress_bar(config.total_episodes, "episode", "search") as bar:
+        summary = run_search(config, out, resume=True, log=progress,
+                             on_progress=lambda spent, _total: bar.update(spent - bar.n))
+    summary["comparison"] = (compare_with_standard(out, config, episodes_per_material=compare_episodes, log=progress)
+                             if compare_episodes else None)
     summary["seconds"] = round(time.monotonic() - started, 1)
     summary["report"] = report(out, log=progress)["html"]
     return summary
@@ -143,7 +150,13 @@ def human_demo(r: dict[str, Any]) -> str:
              f"{r['unique_configurations']} unique designs, {r['episodes_spent']} episodes, {r['seconds']} s"]
     if r["best"]:
         b = r["best"][0]
-        lines.append(f"best design {b['key']}: error {b['error_mg']:.3f} mg after {b['budget']} episodes")
+        lines.append(f"best design {b['key']}: error {b['error_mg']:.3f} mg after {b['budget']} episodes (search)")
         lines.append(f"STL: {b['stl']}")
+    c = r.get("comparison")
+    if c:
+        e = c["settings"]["episodes_per_material"]
+        lines.append(f"on the same {c['settings']['fidelity']}-fidelity episodes ({e} per powder): best "
+                     f"{c['best']['error_mg']:.3f} mg, standard tool {c['standard']['error_mg']:.3f} mg "
+                     f"({-100 * c['improvement']:+.0f} %)")
     lines.append(f"report: {r['report']}")
     return "\n".join(lines)

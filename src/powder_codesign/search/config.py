@@ -72,6 +72,9 @@ class SearchConfig:
     :param grid_seeds: seeds per grid design.
     :param grid_fidelities: fidelities the grid is evaluated in.
     :param grid_warm_start: give the grid's results to BOHB as warm-start points.
+    :param base_policy: trained policies that start every trial without a similar donor instead of random
+        networks (:mod:`~powder_codesign.search.base_policy`): a shipped policy's name or a folder of training
+        runs (``<dir>/<design key>/seed-<n>``) of the learner's network shape; ``None``: from scratch.
     """
 
     b_min: int = 330
@@ -98,6 +101,7 @@ class SearchConfig:
     grid_seeds: int = 3
     grid_fidelities: tuple[str, ...] = FIDELITY_NAMES
     grid_warm_start: bool = True
+    base_policy: str | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.task, dict):
@@ -131,6 +135,9 @@ class SearchConfig:
             if not isinstance(getattr(self, name), bool):
                 raise InputError(f"{name}: {getattr(self, name)!r} is not a boolean; allowed are true, false")
         check_weights(self.similarity_weights)
+        if self.base_policy is not None and not (isinstance(self.base_policy, str) and self.base_policy.strip()):
+            raise InputError(f"base_policy: {self.base_policy!r} must be a shipped policy's name or a folder, "
+                             f"or null (none)")
         if self.fidelity not in FIDELITIES:
             raise InputError(f"fidelity: {self.fidelity!r} is not one of {', '.join(FIDELITIES)}")
         bad = [f for f in self.grid_fidelities if f not in FIDELITIES]
@@ -226,16 +233,22 @@ def _check_int(name: str, value: Any, minimum: int) -> None:
         raise InputError(f"{name}: {value!r} must be an integer ≥ {minimum}")
 
 
-DEMO_LEARNER = LearnerSettings(net_arch=(64, 64), batch_size=64, learning_starts_episodes=1)
+#: The demo's learner: DroQ (configs/learners/droq.yaml), the shape of its shipped base policy, without the
+#: demonstrations a cold run starts with (every demo trial starts from the base policy instead).
+DEMO_LEARNER = LearnerSettings(critic_dropout=0.01, critic_layer_norm=True, gradient_steps=10,
+                               learning_starts_episodes=0)
+#: The shipped base policy of the demo (``data/policies``): DroQ trained 330 episodes on the standard tool.
+DEMO_BASE_POLICY = "droq-standard"
 
 
 def preset(name: str) -> SearchConfig:
-    """``demo``: tiny budgets, same code path (minutes on a laptop); ``paper``: SPEC §5.2."""
+    """``demo``: similarity BOHB whose trials fine-tune the shipped base policy 1–9 episodes on the paper's
+    task, two trials at a time (about ten minutes on two cores); ``paper``: SPEC §5.2."""
     if name == "paper":
         return SearchConfig()
     if name == "demo":
-        return SearchConfig(b_min=1, b_max=9, eta=3, n_seeds=1, total_episodes=120, use_similarity=True,
-                            eval_episodes=2, task=TaskConfig(load_mg=(6.0, 8.0), target_mg=2.0), learner=DEMO_LEARNER,
-                            checkpoint_every=10, min_trials=4, challengers=1000, n_initial=6,
+        return SearchConfig(b_min=1, b_max=9, eta=3, n_seeds=1, total_episodes=60, use_similarity=True,
+                            eval_episodes=2, learner=DEMO_LEARNER, base_policy=DEMO_BASE_POLICY, workers=2,
+                            checkpoint_every=3, min_trials=4, challengers=1000, n_initial=6,
                             grid_seeds=1, grid_fidelities=(Fidelity.LOW.value,), grid_warm_start=False)
     raise InputError(f"preset: {name!r} is not a search preset; allowed are {', '.join(PRESET_NAMES)}")

@@ -13,6 +13,9 @@ the grid write through it; analysis reads through it.
     <run>/locks/<lineage>/<key>.lock      held while a lineage of a design trains
     <run>/smac/                           SMAC's own state (search)
     <run>/grid/                           the grid a search was warm-started from (a grid run folder)
+    <run>/base/<key>/seed-<n>/            the base policies cold trials start from (a copy; settings' base_policy)
+    <run>/comparison.json                 the best design against the standard tool (``demo``)
+    <run>/comparison/<key>/seed-<n>/      the standard tool's training runs of that comparison
     <run>/report/                         the report (index.html, report.json, figures, tables)
 """
 
@@ -82,6 +85,20 @@ class RunLayout:
     def grid(self) -> Path:
         """The grid run a search is warm-started from."""
         return self.path / "grid"
+
+    @property
+    def base(self) -> Path:
+        """The run's copy of its base policies (training runs below it)."""
+        return self.path / "base"
+
+    @property
+    def comparison(self) -> Path:
+        """The best design against the standard tool (:mod:`~powder_codesign.search.comparison`)."""
+        return self.path / "comparison.json"
+
+    @property
+    def comparison_policies(self) -> Path:
+        return self.path / "comparison"
 
     @property
     def report(self) -> Path:

@@ -28,6 +28,7 @@ import numpy as np
 
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.morphology.similarity import similarity_matrix
+from powder_codesign.search.base_policy import BasePolicies
 from powder_codesign.search.config import SearchConfig
 from powder_codesign.search.layout import RunLayout
 from powder_codesign.search.registry import Registry, TrialRecord
@@ -47,6 +48,8 @@ class Plan:
     target: int
     donor: TrialRecord | None = None
     donor_similarity: float | None = None
+    base: str | None = None
+    base_similarity: float | None = None
 
     @property
     def episodes_per_seed(self) -> int:
@@ -55,6 +58,8 @@ class Plan:
     def describe(self) -> str:
         if self.donor is not None:
             return f"warm start from {self.donor.key} (S = {self.donor_similarity:.3f})"
+        if self.base is not None:
+            return f"episodes 0 → {self.target} from the base policy of {self.base} (S = {self.base_similarity:.3f})"
         return f"episodes {self.start} → {self.target}"
 
 
@@ -102,6 +107,7 @@ class Objective:
         self.log = log
         self.layout = RunLayout(self.run_dir)
         self.policies = self.layout.policies
+        self.base = BasePolicies.read(self.layout.base) if config.base_policy is not None else None
 
     # ------------------------------------------------------------------------------ planning
     def donor(self, design: ToolDesign, budget: int) -> tuple[TrialRecord | None, float | None]:
@@ -126,6 +132,9 @@ class Objective:
         if prev is not None and prev.lineage is not None:
             start = max(prev.total_episodes)
             return Plan(prev.lineage, start, start + budget - prev.budget)
+        if self.base is not None:
+            key, s = self.base.nearest(design, self.config.similarity_weights)
+            return Plan(self._free_lineage("base", design, budget), 0, budget, base=key, base_similarity=s)
         return Plan(self._free_lineage("scratch", design, budget), 0, budget)
 
     def _free_lineage(self, base: str, design: ToolDesign, target: int) -> str:
@@ -183,8 +192,9 @@ class Objective:
             seeds=list(self.seeds), episodes=[plan.episodes_per_seed] * len(self.seeds),
             total_episodes=[plan.target] * len(self.seeds), lineage=plan.lineage if ok else None,
             snapshot=outcome.snapshot, score=score, warm_start=plan.donor.key if plan.donor else None,
-            warm_similarity=plan.donor_similarity, scores=outcome.scores, per_material=outcome.per_material,
-            status=outcome.status, seconds=outcome.seconds, error=outcome.error, **extra)
+            warm_similarity=plan.donor_similarity, base=plan.base, scores=outcome.scores,
+            per_material=outcome.per_material, status=outcome.status, seconds=outcome.seconds, error=outcome.error,
+            **extra)
 
     def report(self, label: str, record: TrialRecord, outcome: Outcome) -> None:
         """Log a finished trial: its error, or why it crashed."""
@@ -204,6 +214,8 @@ class Objective:
         if plan.donor is not None:
             donor_seed = plan.donor.seeds[i % len(plan.donor.seeds)]
             warm = self.training_run(self._resolve(plan.donor.snapshot), plan.donor.tool, donor_seed)
+        elif plan.base is not None and self.base is not None:
+            warm = self.base.run(plan.base, i)
         run.train(plan.target, warm_start=warm, progress=False)
         return run
 

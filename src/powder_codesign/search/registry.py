@@ -43,6 +43,8 @@ class TrialRecord:
     :param snapshot: folder (relative to the run, or absolute) holding the policies exactly at ``budget``.
     :param warm_start: key of the design this trial was warm-started from (similarity BOHB), else ``None``.
     :param warm_similarity: S(design, donor).
+    :param base: key of the base policy this trial's lineage started from (settings' ``base_policy``), else
+        ``None``.
     :param score: mean over seeds of the evaluation error L in mg (the cost); ``None`` if it crashed.
     :param scores: per fidelity, per seed scores.
     :param per_material: per fidelity, material → mean error over seeds and episodes.
@@ -69,6 +71,7 @@ class TrialRecord:
     score: float | None
     warm_start: str | None = None
     warm_similarity: float | None = None
+    base: str | None = None
     scores: dict[str, list[float]] = field(default_factory=dict)
     per_material: dict[str, dict[str, float]] = field(default_factory=dict)
     status: str = "ok"

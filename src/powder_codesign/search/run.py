@@ -18,7 +18,8 @@ def prepare_run(out: Path, config: SearchConfig, job: str, resume: bool, extra: 
     Without *resume*, a folder that already holds a run is an error (nothing is overwritten); with it, a
     configuration that differs in anything but the total budget or the workers is an error too."""
     out = Path(out)
-    path = out / RUN_FILE
+    layout = RunLayout(out)
+    path = layout.run_file
     extra = extra or {}
     if path.exists():
         saved = read_json(path, "a run file")
@@ -35,8 +36,12 @@ def prepare_run(out: Path, config: SearchConfig, job: str, resume: bool, extra: 
             raise InputError(f"resume: the settings {', '.join(changed)} differ from those {str(out)!r} was started "
                              f"with; only total_episodes, workers and checkpoint_every may change (use a new --out "
                              f"otherwise)")
-    elif out.exists() and any(p.name != RunLayout(out).grid.name for p in out.iterdir()):
+    elif out.exists() and any(p.name not in (layout.grid.name, layout.base.name) for p in out.iterdir()):
         raise InputError(f"out: {str(out)!r} exists and is not a run folder; choose an empty or new folder")
+    if config.base_policy is not None:  # before run.json: a base that cannot serve leaves no run behind
+        from powder_codesign.search.base_policy import import_base
+
+        import_base(config.base_policy, layout.base, config.learner)
     atomic_write_json(path, {"job": job, "config": config.to_dict(), "extra": extra, "version": __version__})
 
 

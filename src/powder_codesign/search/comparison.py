@@ -1,0 +1,94 @@
+"""The best design of a search against the standard tool, on the same evaluation episodes.
+
+The standard tool is trained as a cold trial of the search would be at the best design's budget (from the
+run's base policy if it has one, with the same learner, seeds and task), into ``<run>/comparison``; then
+both designs' policies are evaluated with one episode seed, held out from the search's evaluations, so
+every episode (powder, fill fraction, noise) is the same for both. ``comparison.json`` keeps the result;
+a repeated call with the same settings returns it, and an interrupted one resumes the training.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from powder_codesign.morphology import ToolDesign
+from powder_codesign.search.base_policy import BasePolicies
+from powder_codesign.search.config import SearchConfig
+from powder_codesign.search.layout import RunLayout
+from powder_codesign.search.registry import Registry, TrialRecord
+from powder_codesign.search.run import policy_path
+from powder_codesign.train import TrainingRun, evaluate
+from powder_codesign.utils.io import atomic_write_json, read_json
+from powder_codesign.utils.log import Log, stderr_log
+
+#: Added to the search's seed for the comparison's episodes: none of them is one the search scored.
+SEED_OFFSET = 7919
+
+
+def compare_with_standard(out: str | Path, config: SearchConfig, *, episodes_per_material: int = 3,
+                          fidelity: str = "high", log: Log = stderr_log) -> dict[str, Any] | None:
+    """Train the standard tool like the best design's trials and evaluate both on the same episodes.
+
+    :param out: the search's run folder.
+    :param episodes_per_material: evaluation episodes E per material and seed.
+    :param fidelity: the evaluation fidelity (``high``: the bench's digital twin).
+    :returns: the comparison (also in ``<out>/comparison.json``), or ``None`` if the search has no result.
+    """
+    layout = RunLayout(out)
+    best = Registry(out).best()
+    if not best:
+        return None
+    best_record = best[0]
+    standard = ToolDesign.preset("standard")
+    settings = {"best": best_record.key, "budget": best_record.budget, "episodes_per_material": episodes_per_material,
+                "fidelity": fidelity, "seed": config.seed + SEED_OFFSET}
+    if layout.comparison.exists():
+        saved = read_json(layout.comparison, "a comparison")
+        if isinstance(saved, dict) and saved.get("settings") == settings:
+            return saved
+    log(f"comparison: the standard tool trained {best_record.budget} episodes per seed, as the best design's "
+        f"trials were; then both evaluated in {fidelity} fidelity, E = {episodes_per_material} per material")
+    standard_runs = _train_standard(layout, config, standard, best_record.budget)
+    rows = {}
+    for name, design, runs in (("best", best_record.tool, _policies(layout, config, best_record)),
+                               ("standard", standard, standard_runs)):
+        rows[name] = _evaluate(runs, design, config, fidelity, episodes_per_material, settings["seed"])
+        log(f"comparison: {name} ({design.key}) {rows[name]['error_mg']:.3f} mg")
+    result = {"settings": settings, **rows,
+              "improvement": 1.0 - rows["best"]["error_mg"] / rows["standard"]["error_mg"]
+              if rows["standard"]["error_mg"] > 0 else None}
+    atomic_write_json(layout.comparison, result)
+    return result
+
+
+def _train_standard(layout: RunLayout, config: SearchConfig, standard: ToolDesign, budget: int) -> list[TrainingRun]:
+    base = BasePolicies.read(layout.base) if config.base_policy is not None else None
+    runs = []
+    for i, seed in enumerate(config.seeds):
+        run = TrainingRun(layout.comparison_policies, standard, seed, fidelity=config.fidelity, task=config.task,
+                          settings=config.learner, checkpoint_every=config.checkpoint_every)
+        warm = base.run(base.nearest(standard, config.similarity_weights)[0], i) if base is not None else None
+        run.train(budget, warm_start=warm, progress=False)
+        runs.append(run)
+    return runs
+
+
+def _policies(layout: RunLayout, config: SearchConfig, record: TrialRecord) -> list[TrainingRun]:
+    """The trained runs of *record*: its snapshot, or its lineage (which a best record never moved beyond)."""
+    root = policy_path(layout.path, record.snapshot) if record.snapshot else layout.lineage(str(record.lineage))
+    return [TrainingRun(root, record.tool, seed, fidelity=config.fidelity, task=config.task, settings=config.learner)
+            for seed in record.seeds]
+
+
+def _evaluate(runs: list[TrainingRun], design: ToolDesign, config: SearchConfig, fidelity: str, episodes: int,
+              seed: int) -> dict[str, Any]:
+    results = [evaluate(run.controller(), design, fidelity, episodes_per_material=episodes, task=config.task,
+                        seed=seed) for run in runs]
+    materials = list(results[0].errors)
+    return {"key": design.key, "design": design.to_dict(),
+            "error_mg": float(np.mean([r.score for r in results])),
+            "per_material": {m: float(np.mean([np.mean(r.errors[m]) for r in results])) for m in materials},
+            "errors": {m: [e for r in results for e in r.errors[m]] for m in materials}}
