@@ -49,6 +49,8 @@ def test_a_cold_trial_starts_from_the_most_similar_base(tmp_path, tiny, base_roo
     trial = objective.training_run(RunLayout(out).lineage("base"), design, config.seed)
     base = TrainingRun.from_folder(out / "base" / ToolDesign.preset(nearest).key / "seed-6")
     assert np.array_equal(_actor(trial), _actor(base))
+    # the base's replay buffer came along: its 10 transitions and the trial's own 10
+    assert (trial.state()["transitions"], base.state()["transitions"]) == (20, 10)
     assert not np.array_equal(_actor(trial), _actor(TrainingRun.from_folder(
         out / "base" / ToolDesign.preset("standard").key / "seed-5")))
     promoted = objective(design, 3)  # a promotion continues the lineage, not the base

@@ -171,3 +171,9 @@ def test_demonstrations_fill_the_buffer_count_as_episodes_and_resume(tmp_path):
     warm = TrainingRun(tmp_path / "warm", "config-2", task=SMALL, settings=settings)
     state = warm.train(1, warm_start=whole, progress=False)
     assert (state["episodes"], state["transitions"], state["timesteps"]) == (1, 10, 10)
+    # with the donor's buffer: its 40 transitions (demonstrations included) before the run's own 10
+    along = TrainingRun(tmp_path / "along", "config-2", task=SMALL, settings=settings)
+    assert along.train(1, warm_start=whole, progress=False, warm_start_buffer=True)["transitions"] == 50
+    buffer = along._resume_model(along.make_training_env(), along.state()).replay_buffer
+    donor = whole._resume_model(whole.make_training_env(), whole.state()).replay_buffer
+    assert np.array_equal(buffer.observations[:40], donor.observations[:40])

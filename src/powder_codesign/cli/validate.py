@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Any
 
@@ -97,10 +98,14 @@ def validate_command(table_file, controller, gains_folder, runs_root, designs, e
     progress(f"validating {label} on {_count(len(table.designs), 'design')} × "
              f"{_count(len(table.materials), 'powder')} against "
              f"{table.source} ({fidelity} fidelity)")
+    started = time.monotonic()
     with progress_bar(0, "episode", "validate") as bar:
         def advance(done: int, total: int) -> None:
             bar.total = total
             bar.update(done - bar.n)
+            if bar.disable and (done == total or done % max(1, total // 10) == 0):  # a log file: a line per tenth
+                left = (time.monotonic() - started) / done * (total - done)
+                progress(f"validate: {done}/{total} episodes, about {left / 60:.0f} min to go")
 
         result = validation.validate(table, choices, fidelity=fidelity, episodes_per_material=episodes_per_material,
                                      seed=seed, task=task, progress=advance)

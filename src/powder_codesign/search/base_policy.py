@@ -2,11 +2,14 @@
 
 Without one, such a trial starts from random networks (or the learner's demonstrations) and needs about a
 hundred episodes before it doses at all (docs/train.md), so a short search scores noise. A base policy is
-pre-training: a cold trial copies the networks of the most similar base design and trains its budget from
-there (Algorithm 1's donors still come first). ``base_policy`` in the search settings names a shipped one
-(:func:`shipped_names`) or a folder of training runs (``<dir>/<design key>/seed-<n>``, as ``train --out
-DIR`` writes them). The run folder keeps its own copy in ``<run>/base`` (loaded from there only), so a run
-is self-contained and resumes whatever becomes of the source.
+pre-training: a cold trial copies the networks and the replay buffer of the most similar base design and
+trains its budget from there (Algorithm 1's donors still come first). The buffer matters: ten updates per
+step on a buffer of a few transitions undo the base's policy within an episode or two.
+
+``base_policy`` in the search settings names a shipped one (:func:`shipped_names`) or a folder of training
+runs (``<dir>/<design key>/seed-<n>``, as ``train --out DIR`` writes them). The run folder keeps its own
+copy in ``<run>/base`` (loaded from there only), so a run is self-contained and resumes whatever becomes
+of the source.
 """
 
 from __future__ import annotations

@@ -71,7 +71,7 @@ def _train_standard(layout: RunLayout, config: SearchConfig, standard: ToolDesig
         run = TrainingRun(layout.comparison_policies, standard, seed, fidelity=config.fidelity, task=config.task,
                           settings=config.learner, checkpoint_every=config.checkpoint_every)
         warm = base.run(base.nearest(standard, config.similarity_weights)[0], i) if base is not None else None
-        run.train(budget, warm_start=warm, progress=False)
+        run.train(budget, warm_start=warm, progress=False, warm_start_buffer=warm is not None)
         runs.append(run)
     return runs
 

@@ -247,8 +247,8 @@ def preset(name: str) -> SearchConfig:
     if name == "paper":
         return SearchConfig()
     if name == "demo":
-        return SearchConfig(b_min=1, b_max=9, eta=3, n_seeds=1, total_episodes=60, use_similarity=True,
-                            eval_episodes=2, learner=DEMO_LEARNER, base_policy=DEMO_BASE_POLICY, workers=2,
+        return SearchConfig(b_min=1, b_max=9, eta=3, n_seeds=1, total_episodes=15, use_similarity=True,
+                            eval_episodes=1, learner=DEMO_LEARNER, base_policy=DEMO_BASE_POLICY, workers=2,
                             checkpoint_every=3, min_trials=4, challengers=1000, n_initial=6,
                             grid_seeds=1, grid_fidelities=(Fidelity.LOW.value,), grid_warm_start=False)
     raise InputError(f"preset: {name!r} is not a search preset; allowed are {', '.join(PRESET_NAMES)}")

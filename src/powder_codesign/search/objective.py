@@ -216,7 +216,8 @@ class Objective:
             warm = self.training_run(self._resolve(plan.donor.snapshot), plan.donor.tool, donor_seed)
         elif plan.base is not None and self.base is not None:
             warm = self.base.run(plan.base, i)
-        run.train(plan.target, warm_start=warm, progress=False)
+        # a base goes on training on the new design, its replay buffer with it; a donor's buffer is not copied
+        run.train(plan.target, warm_start=warm, progress=False, warm_start_buffer=plan.base is not None)
         return run
 
     def _evaluate(self, design: ToolDesign, runs: list[TrainingRun]

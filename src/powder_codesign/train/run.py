@@ -266,6 +266,14 @@ class TrainingRun:
             raise CheckpointError(f"{where}: the checkpoint cannot be resumed ({type(exc).__name__}: {exc})") from None
         return model
 
+    @staticmethod
+    def _copy_buffer(model: Any, donor: TrainingRun) -> None:
+        path = checkpoint.location(donor.folder) / "replay_buffer.npz"
+        if not path.exists():
+            raise InputError(f"warm_start: {donor.folder} has no replay buffer to copy (replay_buffer.npz); train "
+                             f"it again with this version, or warm-start without its buffer")
+        resume.load_buffer(model.replay_buffer, path)
+
     def _check_settings(self, state: dict[str, Any]) -> None:
         """A resumed run keeps its learner settings (SB3 restores them from the checkpoint) and its task: others
         are an error."""
@@ -302,13 +310,16 @@ class TrainingRun:
         add_demonstrations(model, self.make_env, episodes, self.settings.demonstration_noise, self.seed, record)
 
     def train(self, budget_episodes: int, warm_start: TrainingRun | None = None, progress: bool = True,
-              on_episode: Callable[[int, float], None] | None = None, callbacks: Any = None) -> dict[str, Any]:
+              on_episode: Callable[[int, float], None] | None = None, callbacks: Any = None,
+              warm_start_buffer: bool = False) -> dict[str, Any]:
         """Train until *budget_episodes* episodes in all, resuming from the checkpoint if there is one.
 
         :param budget_episodes: episodes in all (a multiple of ``settings.n_envs``).
         :param warm_start: a trained run (usually of a similar design) whose networks start this one (only
-            for a run without a checkpoint; its replay buffer is not copied, and no demonstrations are played;
-            same algorithm and widths).
+            for a run without a checkpoint; no demonstrations are played; same algorithm and widths).
+        :param warm_start_buffer: also start from *warm_start*'s replay buffer (its transitions, of its own
+            design), so that the first updates do not fit a buffer of a few transitions; without it the buffer
+            starts empty (paper Algorithm 1).
         :param progress: log a line every 10 episodes.
         :param on_episode: called after each episode with the episodes done and the mean final error of the
             last 20 (mg): for a progress bar.
@@ -360,6 +371,8 @@ class TrainingRun:
                 donor = warm_start.load_model()
                 model.policy.load_state_dict(donor.policy.state_dict())
                 source = str(warm_start.folder)
+                if warm_start_buffer:
+                    self._copy_buffer(model, warm_start)
             done = _Progress(0, budget_episodes)
             if warm_start is None:  # a warm-started policy doses already: demonstrations would only cost episodes
                 self._demonstrate(model, done, budget_episodes, on_episode)
