@@ -44,7 +44,14 @@ def test_the_demo_search_writes_a_self_contained_report_that_opens_in_chromium(d
     assert summary["report"] == str(html) and html.exists()
     result = json.loads((out / "report" / "report.json").read_text())
     assert result["partial"] is False and result["trials"] == summary["trials"] == 2
-    assert {"best-1", "rollout", "kpca", "unique-configurations", "learning-curves"} <= set(result["figures"])
+    assert {"best-1", "rollout", "kpca", "unique-configurations", "learning-curves", "against-standard"} <= \
+        set(result["figures"])
+    comparison = summary["comparison"]  # the demo's best design against the standard tool, in the report too
+    assert result["against_standard"] == {"best_mg": comparison["best"]["error_mg"],
+                                          "standard_mg": comparison["standard"]["error_mg"],
+                                          "improvement": comparison["improvement"]}
+    rows = read_csv(result["tables"]["against_standard"])
+    assert [r["tool"] for r in rows] == ["best", "standard"] and rows[1]["key"] == "d1.00-w1.00-s00000000000000"
     assert result["animation"]["controller"].startswith("SAC policy") and result["animation"]["frames"] == 11
     text = html.read_text()
     sources = re.findall(r'<img [^>]*src="([^"]*)"', text)

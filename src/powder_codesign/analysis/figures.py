@@ -203,3 +203,28 @@ def learning_curves(panels: Sequence[tuple[str, Sequence[LearningCurve]]]) -> by
         ax.legend(fontsize=7, frameon=False)
     return png(fig)
 
+
+
+# ---------------------------------------------------------------------------------------- best against standard
+def against_standard(comparison: dict) -> bytes:
+    """Per powder, the best design's and the standard tool's errors on the same episodes (points: episodes)."""
+    materials = list(comparison["best"]["errors"])
+    fig = _figure(5.6, 3.4)
+    ax = fig.add_subplot(111)
+    x = np.arange(len(materials))
+    for offset, name, color in ((-0.2, "best", "tab:green"), (0.2, "standard", "tab:gray")):
+        row = comparison[name]
+        means = [row["per_material"][m] for m in materials]
+        ax.bar(x + offset, means, width=0.38, color=color, alpha=0.75,
+               label=f"{'best ' + row['key'] if name == 'best' else 'standard tool'}: {row['error_mg']:.2f} mg")
+        for i, m in enumerate(materials):
+            ax.scatter(np.full(len(row["errors"][m]), x[i] + offset), row["errors"][m], s=10, color="k", zorder=3)
+    ax.set_xticks(x, materials)
+    ax.set_ylabel("final error (mg)")
+    top = max(e for name in ("best", "standard") for v in comparison[name]["errors"].values() for e in v)
+    ax.set_ylim(0, 1.35 * top if top > 0 else 1.0)  # room for the legend above the points
+    s = comparison["settings"]
+    ax.set_title(f"same {s['fidelity']}-fidelity episodes ({s['episodes_per_material']} per powder, seed {s['seed']})",
+                 fontsize=9)
+    ax.legend(fontsize=7, frameon=False)
+    return png(fig)

@@ -19,7 +19,7 @@ from powder_codesign.analysis.tables import Table, error_table, evaluated, lates
 from powder_codesign.morphology.render import render_design_png
 from powder_codesign.search.layout import RunLayout
 from powder_codesign.search.registry import TrialRecord
-from powder_codesign.utils.io import atomic_write_bytes, atomic_write_text
+from powder_codesign.utils.io import atomic_write_bytes, atomic_write_text, read_json
 from powder_codesign.utils.log import Log
 
 
@@ -128,6 +128,34 @@ def best_designs(ctx: Context) -> H.Section:
         rel = w.figure(f"best-{rank}", data)
         gallery.append(H.figure(data, "png", f"design #{rank}", f"#{rank} {r.key}", rel))
     return section.add(f'<div class="gallery">{"".join(gallery)}</div>')
+
+
+def against_standard(ctx: Context) -> H.Section:
+    """The best design against the standard tool on the same episodes (``comparison.json``, ``demo``); empty
+    (not shown) for a run without one."""
+    section = H.Section("Against the standard tool")
+    path = RunLayout(ctx.run.path).comparison
+    if not path.exists():
+        return section
+    c = read_json(path, "a comparison")
+    s, w = c["settings"], ctx.writer
+    if not ctx.top or (s["best"], s["budget"]) != (ctx.top[0].key, ctx.top[0].budget):
+        if ctx.top:
+            ctx.notes.append(f"{path.name} compares {s['best']} at {s['budget']} episodes, not the run's best now "
+                             f"({ctx.top[0].key} at {ctx.top[0].budget}); not shown (powder-codesign demo redoes it)")
+        return section
+    rows = [{"tool": name, "key": c[name]["key"], "error_mg": c[name]["error_mg"],
+             **{f"{m}_mg": v for m, v in c[name]["per_material"].items()}} for name in ("best", "standard")]
+    t = Table("against_standard", "The best design against the standard tool", tuple(rows[0]), tuple(rows),
+              note=f"Both trained alike ({s['budget']} episodes per seed) and evaluated on the same "
+                   f"{s['fidelity']}-fidelity episodes, {s['episodes_per_material']} per powder (seed {s['seed']}, "
+                   f"none of them scored in the search).")
+    data = figures.against_standard(c)
+    ctx.result["against_standard"] = {"best_mg": c["best"]["error_mg"], "standard_mg": c["standard"]["error_mg"],
+                                      "improvement": c["improvement"]}
+    section.add(H.table(t, w.table(t)))
+    return section.add(H.figure(data, "png", "errors per powder", "Per powder: bars the means, points the episodes",
+                                w.figure("against-standard", data)))
 
 
 def animation(ctx: Context, enabled: bool, fidelity: str) -> H.Section:

@@ -30,8 +30,8 @@ from powder_codesign.train.run import SHAPE_FIELDS
 
 
 def shipped_root() -> Path:
-    """The folder of the policies shipped with the package (``data/policies/<name>``)."""
-    return Path(str(files("powder_codesign"))) / "data" / "policies"
+    """The folder of the policies shipped with the package (``data/base_policies/<name>``)."""
+    return Path(str(files("powder_codesign"))) / "data" / "base_policies"
 
 
 def shipped_names() -> tuple[str, ...]:

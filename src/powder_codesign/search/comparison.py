@@ -20,6 +20,7 @@ from powder_codesign.search.config import SearchConfig
 from powder_codesign.search.layout import RunLayout
 from powder_codesign.search.registry import Registry, TrialRecord
 from powder_codesign.search.run import policy_path
+from powder_codesign.sim.config import Fidelity
 from powder_codesign.train import TrainingRun, evaluate
 from powder_codesign.utils.io import atomic_write_json, read_json
 from powder_codesign.utils.log import Log, stderr_log
@@ -29,7 +30,7 @@ SEED_OFFSET = 7919
 
 
 def compare_with_standard(out: str | Path, config: SearchConfig, *, episodes_per_material: int = 3,
-                          fidelity: str = "high", log: Log = stderr_log) -> dict[str, Any] | None:
+                          fidelity: str = Fidelity.HIGH.value, log: Log = stderr_log) -> dict[str, Any] | None:
     """Train the standard tool like the best design's trials and evaluate both on the same episodes.
 
     :param out: the search's run folder.

@@ -237,7 +237,7 @@ def _check_int(name: str, value: Any, minimum: int) -> None:
 #: demonstrations a cold run starts with (every demo trial starts from the base policy instead).
 DEMO_LEARNER = LearnerSettings(critic_dropout=0.01, critic_layer_norm=True, gradient_steps=10,
                                learning_starts_episodes=0)
-#: The shipped base policy of the demo (``data/policies``): DroQ trained 330 episodes on the standard tool.
+#: The shipped base policy of the demo (``data/base_policies``): DroQ trained 330 episodes on the standard tool.
 DEMO_BASE_POLICY = "droq-standard"
 
 
