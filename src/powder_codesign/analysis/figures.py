@@ -204,7 +204,6 @@ def learning_curves(panels: Sequence[tuple[str, Sequence[LearningCurve]]]) -> by
     return png(fig)
 
 
-
 # ---------------------------------------------------------------------------------------- best against standard
 def against_standard(comparison: dict) -> bytes:
     """Per powder, the best design's and the standard tool's errors on the same episodes (points: episodes)."""

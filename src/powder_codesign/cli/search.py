@@ -38,6 +38,15 @@ def _human_search(r: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _search_with_bar(config: SearchConfig, out: Path, **kwargs: Any) -> dict[str, Any]:
+    """:func:`~powder_codesign.search.run_search` with progress lines and a bar of the episodes spent."""
+    from powder_codesign.search import run_search
+
+    with progress_bar(config.total_episodes, "episode", "search") as bar:
+        return run_search(config, out, log=progress, on_progress=lambda spent, _total: bar.update(spent - bar.n),
+                          **kwargs)
+
+
 @click.command("search")
 @SETTINGS_OPTION
 @CONFIG_OPTION
@@ -62,7 +71,6 @@ def _human_search(r: dict[str, Any]) -> str:
 def search_command(preset_name, config_file, similarity, budget_episodes, grid_dir, no_grid, workers, scheduler,
                    seed, resume, out, as_json) -> None:
     """BOHB co-design search (SMAC3, Hyperband, n seeds per trial); progress on stderr."""
-    from powder_codesign.search import run_search
 
     config = load_config(preset_name, config_file)
     changes: dict[str, Any] = {}
@@ -81,9 +89,7 @@ def search_command(preset_name, config_file, similarity, budget_episodes, grid_d
     if grid_dir is not None:
         changes["grid_warm_start"] = True
     config = replace(config, **changes)
-    with progress_bar(config.total_episodes, "episode", "search") as bar:
-        summary = run_search(config, out, resume=resume, grid_dir=grid_dir, log=progress, scheduler=scheduler,
-                             on_progress=lambda spent, _total: bar.update(spent - bar.n))
+    summary = _search_with_bar(config, out, resume=resume, grid_dir=grid_dir, scheduler=scheduler)
     emit(summary, as_json, _human_search)
 
 
@@ -126,7 +132,6 @@ def search_demo(out: Path, budget_episodes: int | None = None, seed: int | None 
     import time
 
     from powder_codesign.analysis import report
-    from powder_codesign.search import run_search
     from powder_codesign.search.comparison import compare_with_standard
 
     config = config or preset("demo")
@@ -135,9 +140,7 @@ def search_demo(out: Path, budget_episodes: int | None = None, seed: int | None 
     if seed is not None:
         config = replace(config, seed=seed)
     started = time.monotonic()
-    with progress_bar(config.total_episodes, "episode", "search") as bar:
-        summary = run_search(config, out, resume=True, log=progress,
-                             on_progress=lambda spent, _total: bar.update(spent - bar.n))
+    summary = _search_with_bar(config, out, resume=True)
     summary["comparison"] = (compare_with_standard(out, config, episodes_per_material=compare_episodes, log=progress)
                              if compare_episodes else None)
     summary["seconds"] = round(time.monotonic() - started, 1)

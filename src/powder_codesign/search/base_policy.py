@@ -26,7 +26,6 @@ from powder_codesign.morphology import ToolDesign
 from powder_codesign.morphology.similarity import similarity_matrix
 from powder_codesign.train import LearnerSettings, TrainingRun
 from powder_codesign.train import checkpoint as ckpt
-from powder_codesign.train.run import SHAPE_FIELDS
 
 
 def shipped_root() -> Path:
@@ -102,7 +101,7 @@ def import_base(value: str, dest: Path, learner: LearnerSettings) -> None:
     for folder in folders:
         theirs = TrainingRun.from_folder(folder, "base_policy").settings
         changed = [f"{name} {getattr(theirs, name)!r} (the learner has {getattr(learner, name)!r})"
-                   for name in SHAPE_FIELDS if getattr(theirs, name) != getattr(learner, name)]
+                   for name in learner.shape_differences(theirs)]
         if changed:
             raise InputError(f"base_policy: {folder} was trained with {', '.join(changed)}; a base policy "
                              f"starts the learner's networks, so it needs their shape")

@@ -38,8 +38,6 @@ from powder_codesign.utils.log import stderr_log
 
 #: Episodes between checkpoints unless told (rounded up to a multiple of the environments stepped together).
 DEFAULT_CHECKPOINT_EVERY = 5
-#: Settings a warm start copies networks across: donor and run must share them.
-SHAPE_FIELDS = ("algorithm", "net_arch", "n_critics", "n_quantiles", "critic_dropout", "critic_layer_norm")
 
 
 @dataclass
@@ -216,11 +214,12 @@ class TrainingRun:
     # ------------------------------------------------------------------------------ training
     def _check_donor(self, donor: TrainingRun) -> None:
         """A warm start copies networks: the donor's must have this run's shape."""
-        for name in SHAPE_FIELDS:
-            if getattr(donor.settings, name) != getattr(self.settings, name):
-                raise InputError(f"warm_start: {donor.folder} was trained with {name} "
-                                 f"{getattr(donor.settings, name)!r}, this run has {getattr(self.settings, name)!r}; "
-                                 f"a warm start copies networks of the same shape")
+        changed = self.settings.shape_differences(donor.settings)
+        if changed:
+            name = changed[0]
+            raise InputError(f"warm_start: {donor.folder} was trained with {name} "
+                             f"{getattr(donor.settings, name)!r}, this run has {getattr(self.settings, name)!r}; "
+                             f"a warm start copies networks of the same shape")
 
     def _save(self, model, progress: _Progress, budget: int, warm_start: str | None) -> None:
         self.folder.mkdir(parents=True, exist_ok=True)

@@ -15,6 +15,8 @@ from powder_codesign.utils.config import from_mapping, read_file
 
 #: The algorithms a run can train with: SAC (Stable-Baselines3, the paper's), TQC and CrossQ (sb3-contrib).
 ALGORITHMS = ("sac", "tqc", "crossq")
+#: Settings that fix the networks' shape: a warm start copies networks across runs that share them.
+SHAPE_FIELDS = ("algorithm", "net_arch", "n_critics", "n_quantiles", "critic_dropout", "critic_layer_norm")
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,11 @@ class LearnerSettings:
                 raise InputError(f"target_entropy: {self.target_entropy!r} must be a finite number or 'auto'")
         elif not (_is_number(self.target_entropy) and math.isfinite(self.target_entropy)):
             raise InputError(f"target_entropy: {self.target_entropy!r} must be a finite number or 'auto'")
+
+    def shape_differences(self, other: LearnerSettings) -> list[str]:
+        """The settings (of :data:`SHAPE_FIELDS`) in which *other*'s networks differ from these: a warm start
+        copies networks, so it needs none."""
+        return [name for name in SHAPE_FIELDS if getattr(other, name) != getattr(self, name)]
 
     @property
     def label(self) -> str:
