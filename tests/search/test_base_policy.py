@@ -57,6 +57,19 @@ def test_a_cold_trial_starts_from_the_most_similar_base(tmp_path, tiny, base_roo
     assert promoted.base is None and promoted.episodes == [2] and promoted.lineage == "base"
 
 
+def test_a_trial_planned_from_a_base_that_is_gone_crashes_instead_of_training_from_scratch(tmp_path, tiny,
+                                                                                          base_root):
+    config = replace(tiny, use_similarity=False, base_policy=str(base_root), learner=LATE)
+    out = tmp_path / "run"
+    prepare_run(out, config, "search", False)
+    design = ToolDesign(1.05, 0.75)
+    plan = Objective(config, out).plan(design, 1)
+    shutil.rmtree(out / "base")
+    outcome = Objective(config, out).execute(design, 1, plan)  # as a worker that no longer sees the base
+    assert outcome.status == "crashed" and "holds no base policies" in outcome.error
+    assert not (RunLayout(out).lineage("base") / design.key).exists()
+
+
 def test_without_a_base_a_cold_trial_starts_from_scratch(tmp_path, tiny):
     objective = Objective(replace(tiny, use_similarity=False), tmp_path)
     assert objective.base is None

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.morphology.similarity import similarity_matrix
 from powder_codesign.search.base_policy import BasePolicies
@@ -214,7 +215,10 @@ class Objective:
         if plan.donor is not None:
             donor_seed = plan.donor.seeds[i % len(plan.donor.seeds)]
             warm = self.training_run(self._resolve(plan.donor.snapshot), plan.donor.tool, donor_seed)
-        elif plan.base is not None and self.base is not None:
+        elif plan.base is not None:
+            if self.base is None:  # never train from scratch what was planned (and will be recorded) from a base
+                raise InputError(f"base_policy: {self.layout.base} holds no base policies; this trial was planned "
+                                 f"from {plan.base}'s")
             warm = self.base.run(plan.base, i)
         # a base goes on training on the new design, its replay buffer with it; a donor's buffer is not copied
         run.train(plan.target, warm_start=warm, progress=False, warm_start_buffer=plan.base is not None)
