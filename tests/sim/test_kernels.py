@@ -33,12 +33,18 @@ def test_the_half_list_holds_every_close_pair_once_in_the_row_of_the_lower_index
     assert listed == expected
 
 
-@pytest.mark.parametrize("params", [FREE, STICKY], ids=["free", "cohesive"])
-def test_the_kernel_moves_particles_as_the_first_simulators_straightforward_kernel(params):
-    """Same physics, reorganised: each pair once, its correction added to both particles. Over an incline
-    and a shake (80 substeps, contacts, friction, cohesion, the walls, rebuilds) the positions agree with
-    the full-list kernel to round-off."""
+@pytest.mark.parametrize(("params", "squeeze"), [(FREE, 1.0), (STICKY, 1.0), (FREE, 0.97)],
+                         ids=["free", "cohesive", "free-squeezed"])
+def test_the_kernel_moves_particles_as_the_first_simulators_straightforward_kernel(params, squeeze):
+    """Same physics, reorganised: each pair once, its correction added to both particles, the later passes
+    of a substep over the near pairs only. Over an incline and a shake (80 substeps, contacts, friction,
+    cohesion, the walls, rebuilds) the positions agree with the full-list kernel to round-off; a bed
+    squeezed together, whose overlaps push particles apart fast, also selects its near pairs again within
+    substeps."""
     sim = loaded_sim(params=params, n=400)
+    if squeeze != 1.0:
+        centre = sim.pos.mean(axis=0)
+        sim.load(centre + squeeze * (sim.pos - centre), params)
     start_pos = sim.pos.copy()
     schedule = np.concatenate([sim.incline_schedule(TILT_STEP_DEG)[::10], sim.shake_schedule(2.0)[::5]])
     assert len(schedule) == 80
@@ -53,6 +59,7 @@ def test_the_kernel_moves_particles_as_the_first_simulators_straightforward_kern
                    sim.grid.values, sim.grid.origin, sim.grid.spacing, nbr, np.zeros(len(pos), dtype=np.int64),
                    np.full((len(pos), 3), 1e9), False, 0, np.zeros((len(pos), config.max_neighbours, 3)))
     assert sim.particles.counters[K.REBUILDS] > 1
+    assert (sim.particles.counters[K.RESELECTIONS] > 0) == (squeeze < 1.0)
     assert np.abs(pos - start_pos).max() > 0.01  # the powder moved
     np.testing.assert_array_equal(sim.state, state)
     np.testing.assert_allclose(sim.pos, pos, rtol=0, atol=1e-9)

@@ -6,7 +6,9 @@ small function below, under one fused driver loop (:func:`run_substeps`):
 
 1. :func:`predict` — integrate the accelerations into predicted positions, sample the tool's SDF;
 2. :func:`~powder_codesign.sim.pairs.rebuild_pairs` — when a particle has drifted half the skin;
-3. :func:`solve_contacts` then :func:`solve_walls`, ``iterations`` times — Jacobi constraint passes;
+3. :func:`solve_contacts` then :func:`solve_walls`, ``iterations`` times — Jacobi constraint passes over
+   the pairs :func:`select_near` found near at the first (and again once a particle has moved far enough
+   for another pair to come within reach);
 4. :func:`remember_static_slip` — the slip memory of the contacts that held;
 5. :func:`finish` — velocities from the displacement, departures from the scene.
 
@@ -34,9 +36,16 @@ DISPENSED, LOST = 1, 2  # and IN_SCENE = 0 (pairs.py: only particles in the scen
 # columns of the per-substep motion schedule (see powder_codesign.sim.motion)
 THETA, OMEGA, ALPHA, SHIFT, SHIFT_V, SHIFT_A = range(6)
 
-# the counters array of Particles: the rest counter, the pair count a rebuild needed when it overflowed, and
-# the number of rebuilds since the load
-REST, OVERFLOW, REBUILDS = 0, 1, 2
+# the counters array of Particles: the rest counter, the pair count a rebuild needed when it overflowed, the
+# number of rebuilds since the load, and of near-pair selections after a substep's first (select_near)
+REST, OVERFLOW, REBUILDS, RESELECTIONS = 0, 1, 2, 3
+
+# the sizes in Scratch.listed: the near pairs and the stale ones the first pass of a substep found
+NEAR, STALE = 0, 1
+
+#: mm beyond the reach within which a pair is near (select_near): the passes solve only the near pairs, selected
+#: again once a particle has moved half of it (a tenth of the diameter)
+NEAR_MARGIN = 0.036
 
 
 class Solver(NamedTuple):
@@ -98,7 +107,7 @@ class Particles(NamedTuple):
     state: np.ndarray  # (n,) int8 IN_SCENE / DISPENSED / LOST
     removal: np.ndarray  # (n, 7) [substep, world x, y, z, world vx, vy, vz] written when a particle leaves
     wall: np.ndarray  # (n,) tool SDF at the last position (mm)
-    counters: np.ndarray  # (3,) int64: REST, OVERFLOW, REBUILDS
+    counters: np.ndarray  # (4,) int64: REST, OVERFLOW, REBUILDS, RESELECTIONS
     asleep: np.ndarray  # (n,) bool: at rest in the tool frame, not solved (see run_substeps)
     quiet: np.ndarray  # (n,) int64 substeps it has been slower than the sleep speed
     sleep_pitch: np.ndarray  # (n,) pitch (rad) when it fell asleep
@@ -112,6 +121,11 @@ class Scratch(NamedTuple):
     count: np.ndarray  # (n,) contacts contributing to them
     inv_mass: np.ndarray  # (n,) shock-propagation inverse mass
     normal: np.ndarray  # (n, 3) tool SDF gradient at the prediction
+    near_start: np.ndarray  # (n + 1,) int64 row offsets of the near pairs (select_near), rows as in Pairs
+    near_j: np.ndarray  # (capacity,) int64 partner of each near pair
+    near_k: np.ndarray  # (capacity,) int64 its index in the pair list
+    stale: np.ndarray  # (capacity,) int64 the other pairs that carry slip
+    listed: np.ndarray  # (2,) int64: how many of each (NEAR, STALE)
 
 
 class Frame(NamedTuple):
@@ -132,8 +146,11 @@ class Frame(NamedTuple):
     translating: bool  # the tool moves along its axis (a shake): no particle sleeps
 
 
-def make_scratch(n: int) -> Scratch:
-    return Scratch(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), np.ones(n), np.zeros((n, 3)))
+def make_scratch(n: int, capacity: int) -> Scratch:
+    """Work arrays for *n* particles and a pair list of *capacity*."""
+    return Scratch(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), np.ones(n), np.zeros((n, 3)),
+                   np.zeros(n + 1, dtype=np.int64), np.zeros(capacity, dtype=np.int64),
+                   np.zeros(capacity, dtype=np.int64), np.zeros(capacity, dtype=np.int64), np.zeros(2, dtype=np.int64))
 
 
 @njit(**JIT)
@@ -225,6 +242,13 @@ def drift(p: Particles, sc: Scratch, pairs: Pairs) -> float:
 
 
 @njit(**JIT)
+def reach(solver: Solver, mat: Material) -> float:
+    """The largest distance (mm) at which two particles interact: in contact, or within the cohesion range
+    of it when the powder is cohesive (without cohesion a pair just apart does nothing)."""
+    return 2.0 * solver.radius + (mat.cohesion_range if mat.cohesion > 0.0 else 0.0)
+
+
+@njit(**JIT)
 def tangential_slip(pred: np.ndarray, pos: np.ndarray, i: int, j: int, nx: float, ny: float, nz: float,
                     ox: float, oy: float, oz: float) -> tuple[float, float, float]:
     """The tangential part (to the normal n) of i's displacement relative to j in this substep plus the
@@ -237,29 +261,54 @@ def tangential_slip(pred: np.ndarray, pos: np.ndarray, i: int, j: int, nx: float
 
 
 @njit(**JIT)
-def solve_contacts(p: Particles, sc: Scratch, pairs: Pairs, solver: Solver, mat: Material, first: bool) -> None:
-    """One Jacobi pass over the pairs: contact, Coulomb friction (bounded by the contact's first-pass
-    penetration, its normal impulse) and cohesion; each pair's correction is added to both particles in
-    proportion to their inverse masses (a sleeper's share is then dropped: it does not move, and its awake
-    neighbour takes only its own share, as if both were awake). A pair of sleepers is skipped: it keeps its
-    memory."""
-    d0 = 2.0 * solver.radius
-    reach2 = (d0 + mat.cohesion_range) ** 2
-    pred, delta, count, w = sc.pred, sc.delta, sc.count, sc.inv_mass
-    delta[:, :] = 0.0
-    count[:] = 0.0
+def select_near(p: Particles, sc: Scratch, pairs: Pairs, solver: Solver, mat: Material, first: bool) -> None:
+    """List in ``sc.near`` the pairs closer than the reach plus :data:`NEAR_MARGIN` (in the pair list's
+    order, so that sums over them are the sums over the whole list), and in ``sc.stale`` the others that
+    still carry slip. Until a particle has moved half the margin, no other pair can come within reach, so
+    the passes solve only the near ones. A pair of sleepers is in neither: it keeps its memory. The
+    *first* selection of a substep also clears each pair's first-pass penetration."""
+    near2 = (reach(solver, mat) + NEAR_MARGIN) ** 2
+    pred = sc.pred
+    near = stale = 0
     for i in range(pred.shape[0]):
+        sc.near_start[i] = near
         if p.state[i] != IN_SCENE:
             continue
         sleeper = p.asleep[i]
         for k in range(pairs.start[i], pairs.start[i + 1]):
-            j = pairs.j[k]
+            j = np.int64(pairs.j[k])
             if sleeper and p.asleep[j]:
                 continue
             if first:
                 pairs.pen0[k] = 0.0
-            if p.state[j] != IN_SCENE:
-                continue
+            dx = pred[i, 0] - pred[j, 0]
+            dy = pred[i, 1] - pred[j, 1]
+            dz = pred[i, 2] - pred[j, 2]
+            if p.state[j] == IN_SCENE and dx * dx + dy * dy + dz * dz < near2:
+                sc.near_j[near], sc.near_k[near] = j, k
+                near += 1
+            elif pairs.slip[k, 0] != 0.0 or pairs.slip[k, 1] != 0.0 or pairs.slip[k, 2] != 0.0:
+                sc.stale[stale] = k
+                stale += 1
+    sc.near_start[pred.shape[0]] = near
+    sc.listed[NEAR], sc.listed[STALE] = near, stale
+
+
+@njit(**JIT)
+def solve_contacts(p: Particles, sc: Scratch, pairs: Pairs, solver: Solver, mat: Material, first: bool) -> None:
+    """One Jacobi pass over the near pairs (:func:`select_near`): contact, Coulomb friction (bounded by the
+    contact's first-pass penetration, its normal impulse) and cohesion; each pair's correction is added to
+    both particles in proportion to their inverse masses (a sleeper's share is then dropped: it does not
+    move, and its awake neighbour takes only its own share, as if both were awake)."""
+    d0 = 2.0 * solver.radius
+    reach2 = reach(solver, mat) ** 2
+    pred, delta, count, w = sc.pred, sc.delta, sc.count, sc.inv_mass
+    pos, pen0, slip = p.pos, pairs.pen0, pairs.slip
+    delta[:, :] = 0.0
+    count[:] = 0.0
+    for i in range(pred.shape[0]):
+        for q in range(sc.near_start[i], sc.near_start[i + 1]):
+            j, k = sc.near_j[q], sc.near_k[q]
             dx = pred[i, 0] - pred[j, 0]
             dy = pred[i, 1] - pred[j, 1]
             dz = pred[i, 2] - pred[j, 2]
@@ -274,11 +323,10 @@ def solve_contacts(p: Particles, sc: Scratch, pairs: Pairs, solver: Solver, mat:
             if dist < d0:
                 pen = d0 - dist
                 if first:
-                    pairs.pen0[k] = pen
-                fpen = max(pen, pairs.pen0[k])
+                    pen0[k] = pen
+                fpen = max(pen, pen0[k])
                 cx, cy, cz = pen * nx, pen * ny, pen * nz
-                tx, ty, tz = tangential_slip(pred, p.pos, i, j, nx, ny, nz, pairs.slip[k, 0], pairs.slip[k, 1],
-                                             pairs.slip[k, 2])
+                tx, ty, tz = tangential_slip(pred, pos, i, j, nx, ny, nz, slip[k, 0], slip[k, 1], slip[k, 2])
                 tl2 = tx * tx + ty * ty + tz * tz
                 if tl2 > 0.0:
                     hold = mat.mu_s * fpen
@@ -302,11 +350,13 @@ def solve_contacts(p: Particles, sc: Scratch, pairs: Pairs, solver: Solver, mat:
 
 
 @njit(**JIT)
-def solve_walls(p: Particles, sc: Scratch, solver: Solver, mat: Material) -> None:
+def solve_walls(p: Particles, sc: Scratch, solver: Solver, mat: Material) -> float:
     """Apply the averaged corrections, then project out of the tool (its SDF linearised about the
-    prediction) with friction against it (the tool is static in this frame)."""
+    prediction) with friction against it (the tool is static in this frame). Returns the largest distance
+    a particle moved."""
     r, sor = solver.radius, solver.sor
     pred, delta, count, normal = sc.pred, sc.delta, sc.count, sc.normal
+    moved2 = 0.0
     for i in range(pred.shape[0]):
         if p.state[i] != IN_SCENE or p.asleep[i]:
             continue
@@ -333,31 +383,31 @@ def solve_walls(p: Particles, sc: Scratch, solver: Solver, mat: Material) -> Non
                 pz -= fr * tz
         else:
             p.wall[i] = wall
+        mx, my, mz = px - pred[i, 0], py - pred[i, 1], pz - pred[i, 2]
+        moved2 = max(moved2, mx * mx + my * my + mz * mz)
         pred[i, 0], pred[i, 1], pred[i, 2] = px, py, pz
+    return math.sqrt(moved2)
 
 
 @njit(**JIT)
 def remember_static_slip(p: Particles, sc: Scratch, pairs: Pairs, solver: Solver, mat: Material) -> None:
     """A contact that held keeps its residual tangential slip, which the next substeps correct (a Jacobi
     pass removes only part of it, and without memory the remainder would become velocity and creep); a
-    contact that slid or opened forgets it. A sleeper touched by a particle faster than the wake speed
-    wakes (at the next substep)."""
+    contact that slid or opened forgets it, and so do the pairs that are no longer near (``sc.stale``). A
+    sleeper touched by a particle faster than the wake speed wakes (at the next substep)."""
     d0 = 2.0 * solver.radius
     near2 = (1.02 * d0) ** 2
     wake2 = (solver.wake_speed * solver.dt) ** 2
-    pred = sc.pred
+    pred, pos, pen0, slip = sc.pred, p.pos, pairs.pen0, pairs.slip
+    for q in range(sc.listed[STALE]):
+        k = sc.stale[q]
+        slip[k, 0] = slip[k, 1] = slip[k, 2] = 0.0
     for i in range(pred.shape[0]):
-        if p.state[i] != IN_SCENE:
-            continue
-        sleeper = p.asleep[i]
-        for k in range(pairs.start[i], pairs.start[i + 1]):
-            j = pairs.j[k]
-            if sleeper and p.asleep[j]:
-                continue
-            ox, oy, oz = pairs.slip[k, 0], pairs.slip[k, 1], pairs.slip[k, 2]
-            pairs.slip[k, 0] = pairs.slip[k, 1] = pairs.slip[k, 2] = 0.0
-            pen0 = pairs.pen0[k]
-            if p.state[j] != IN_SCENE or pen0 <= 0.0:
+        for q in range(sc.near_start[i], sc.near_start[i + 1]):
+            j, k = sc.near_j[q], sc.near_k[q]
+            ox, oy, oz = slip[k, 0], slip[k, 1], slip[k, 2]
+            slip[k, 0] = slip[k, 1] = slip[k, 2] = 0.0
+            if pen0[k] <= 0.0:
                 continue
             dx = pred[i, 0] - pred[j, 0]
             dy = pred[i, 1] - pred[j, 1]
@@ -365,17 +415,17 @@ def remember_static_slip(p: Particles, sc: Scratch, pairs: Pairs, solver: Solver
             dist2 = dx * dx + dy * dy + dz * dz
             if dist2 >= near2 or dist2 <= 1e-24:
                 continue
-            if sleeper or p.asleep[j]:
-                a, b = (j, i) if sleeper else (i, j)  # a awake, b asleep
-                ex, ey, ez = pred[a, 0] - p.pos[a, 0], pred[a, 1] - p.pos[a, 1], pred[a, 2] - p.pos[a, 2]
+            if p.asleep[i] or p.asleep[j]:
+                a, b = (j, i) if p.asleep[i] else (i, j)  # a awake, b asleep
+                ex, ey, ez = pred[a, 0] - pos[a, 0], pred[a, 1] - pos[a, 1], pred[a, 2] - pos[a, 2]
                 if ex * ex + ey * ey + ez * ez > wake2:
                     p.asleep[b] = False
                     p.quiet[b] = 0
             inv_dist = 1.0 / math.sqrt(dist2)
             nx, ny, nz = dx * inv_dist, dy * inv_dist, dz * inv_dist
-            tx, ty, tz = tangential_slip(pred, p.pos, i, j, nx, ny, nz, ox, oy, oz)
-            if tx * tx + ty * ty + tz * tz <= (mat.mu_s * pen0) ** 2:
-                pairs.slip[k, 0], pairs.slip[k, 1], pairs.slip[k, 2] = tx, ty, tz
+            tx, ty, tz = tangential_slip(pred, pos, i, j, nx, ny, nz, ox, oy, oz)
+            if tx * tx + ty * ty + tz * tz <= (mat.mu_s * pen0[k]) ** 2:
+                slip[k, 0], slip[k, 1], slip[k, 2] = tx, ty, tz
 
 
 @njit(**JIT)
@@ -444,7 +494,7 @@ def run_substeps(p: Particles, pairs: Pairs, sc: Scratch, schedule: np.ndarray, 
     *begin* (recorded when a particle leaves). Returns the row after the last one run; if a rebuild
     overflowed the pair list, ``p.counters[OVERFLOW]`` holds the pairs it needed and the run stops there.
     """
-    cutoff = 2.0 * solver.radius + mat.cohesion_range + solver.skin
+    cutoff = 2.0 * solver.radius + mat.cohesion_range + solver.skin  # the cohesion range is a margin too
     for s in range(begin, end):
         f = frame_at(schedule, s, solver.gravity)
         predict(p, sc, f, solver, mat, body, tool)
@@ -455,9 +505,14 @@ def run_substeps(p: Particles, pairs: Pairs, sc: Scratch, schedule: np.ndarray, 
                 return s
             carry_slip(pairs)
             p.counters[REBUILDS] += 1
+        moved = 0.0  # since the last selection: no pair's distance has changed by more than twice that
         for it in range(solver.iterations):
+            if it == 0 or 2.0 * moved >= NEAR_MARGIN:
+                select_near(p, sc, pairs, solver, mat, it == 0)
+                p.counters[RESELECTIONS] += it > 0
+                moved = 0.0
             solve_contacts(p, sc, pairs, solver, mat, it == 0)
-            solve_walls(p, sc, solver, mat)
+            moved += solve_walls(p, sc, solver, mat)
         remember_static_slip(p, sc, pairs, solver, mat)
         fastest = finish(p, sc, f, solver, body, clock + s - begin)
         if s >= settle_from:

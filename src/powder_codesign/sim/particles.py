@@ -44,10 +44,10 @@ class ParticleSystem:
         self.material = params.kernel_material()
         self.particles = K.Particles(np.ascontiguousarray(positions, dtype=np.float64).copy(), np.zeros((n, 3)),
                                      np.zeros(n, dtype=np.int8), np.full((n, 7), np.nan), np.zeros(n),
-                                     np.zeros(3, dtype=np.int64),
+                                     np.zeros(4, dtype=np.int64),
                                      np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.int64), np.zeros(n))
         self.pairs = make_pairs(n, self.config.max_neighbours)
-        self.scratch = K.make_scratch(n)
+        self.scratch = K.make_scratch(n, len(self.pairs.j))
         self.substep = 0
         self.simulated = 0  # substeps the kernel ran (the clock may also advance without simulating)
         self.pitch = 0.0
