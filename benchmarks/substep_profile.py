@@ -5,8 +5,9 @@
 The tool is loaded at the default load, stepped through *step* maximal steps (incline 3°, shake 3 mm) and
 into the *phase* of the next, and then each stage runs 300 times on a copy of that state (the medians of
 *repeats* rounds of timing are printed, in µs per call). "ns per pair" divides a contact pass by the
-listed pairs (each pair once); the issue's scratch ceiling is quoted per entry of a full list (each pair
-twice), so that column is given too.
+pairs it goes over (each pair once): the listed pairs for the rebuild and the near-pair selection, the near
+ones for the passes and the slip memory; the issue's scratch ceiling is quoted per entry of a full list (each
+pair twice), so that column is given too.
 """
 
 from __future__ import annotations
@@ -47,6 +48,12 @@ def _rebuild(reps, p, sc, pairs, cutoff):
     for _ in range(reps):
         rebuild_pairs(sc.pred, p.state, cutoff, pairs)
         carry_slip(pairs)
+
+
+@njit
+def _select(reps, p, sc, pairs, solver, mat):
+    for _ in range(reps):
+        K.select_near(p, sc, pairs, solver, mat, False)
 
 
 @njit
@@ -98,19 +105,23 @@ def main() -> None:
     p, sc, pairs = _copy(sim.particles), _copy(sim.scratch), _copy(sim.pairs)
     K.predict(p, sc, f, sim.solver, sim.material, sim.body, sim.tool)
     rebuild_pairs(sc.pred, p.state, cutoff, pairs)
+    K.select_near(p, sc, pairs, sim.solver, sim.material, True)
+    K.solve_contacts(p, sc, pairs, sim.solver, sim.material, True)  # the first pass: the contacts' impulses
     n_in = int(np.sum(p.state == K.IN_SCENE))
-    n_pairs = int(pairs.start[-1])
+    n_pairs, n_near = int(pairs.start[-1]), int(sc.listed[K.NEAR])
     stages = {
         "predict (+ SDF)": lambda r: _predict(r, _copy(p), _copy(sc), f, sim.solver, sim.material, sim.body, sim.tool),
         "drift test": lambda r: _drift(r, p, sc, pairs),
         "rebuild (+ slip carry)": lambda r: _rebuild(r, p, sc, _copy(pairs), cutoff),
+        "near-pair selection": lambda r: _select(r, p, _copy(sc), pairs, sim.solver, sim.material),
         "contact pass": lambda r: _contacts(r, p, _copy(sc), pairs, sim.solver, sim.material),
         "wall pass": lambda r: _walls(r, p, _copy(sc), sim.solver, sim.material),
         "slip memory": lambda r: _slip(r, p, sc, _copy(pairs), sim.solver, sim.material),
     }
     asleep = int(np.sum(p.asleep & (p.state == K.IN_SCENE)))
     print(f"{design.key}, {args.material}, {args.fidelity} fidelity, {args.phase} of step {args.step + 1}: {n_in} "
-          f"particles in the tool ({asleep} asleep), {n_pairs} pairs ({n_pairs / max(n_in, 1):.1f} per particle); "
+          f"particles in the tool ({asleep} asleep), {n_pairs} pairs ({n_pairs / max(n_in, 1):.1f} per particle), "
+          f"{n_near} near; "
           f"median of {args.repeats} × "
           f"{CALLS} calls\n")
     print("| stage | µs per call | ns per particle | ns per pair | ns per full-list entry |")
@@ -123,8 +134,10 @@ def main() -> None:
             run(CALLS)
             times.append((time.perf_counter() - start) / CALLS)
         t = statistics.median(times)
-        per_pair = f"{1e9 * t / n_pairs:.1f}" if "pass" in name or "slip" in name or "rebuild" in name else ""
-        per_entry = f"{1e9 * t / (2 * n_pairs):.1f}" if per_pair else ""
+        over = n_pairs if "rebuild" in name or "selection" in name else n_near
+        per_pair = f"{1e9 * t / over:.1f}" if "pass" in name or "slip" in name or "rebuild" in name \
+            or "selection" in name else ""
+        per_entry = f"{1e9 * t / (2 * over):.1f}" if per_pair else ""
         print(f"| {name} | {1e6 * t:.1f} | {1e9 * t / n_in:.1f} | {per_pair} | {per_entry} |", flush=True)
 
 
