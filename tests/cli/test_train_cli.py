@@ -31,6 +31,11 @@ def test_train_then_resume_then_evaluate(tmp_path):
     proc = run("train", "--preset", "standard", "--episodes", "3", "--out", str(tmp_path / "runs"), *common, *sac,
                "--json", env=env)
     assert json.loads(proc.stdout)["episodes"] == 3
+    # a warm start that takes the donor's replay buffer along: its 30 transitions and this run's 10
+    proc = run("train", "--preset", "config-2", "--episodes", "1", "--out", str(tmp_path / "runs"), *common, *sac,
+               "--warm-start", state["folder"], "--warm-start-buffer", "--json", env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["transitions"] == 40
     out = tmp_path / "eval"
     proc = run("evaluate", "--run", state["folder"], "--episodes-per-material", "1", "--out", str(out), *common,
                "--json", env=env)
@@ -53,6 +58,8 @@ def test_train_refuses_unknown_or_bad_sac_settings():
     assert proc.returncode == 2 and "ent_coef: -1 must be a positive number" in proc.stderr
     proc = run("train", "--sac", "net_arch=wide")
     assert proc.returncode == 2 and "net_arch: 'wide' must be comma-separated" in proc.stderr
+    proc = run("train", "--warm-start-buffer")
+    assert proc.returncode == 2 and "--warm-start-buffer needs --warm-start DIR" in proc.stderr
 
 
 def test_train_takes_a_learner_config_file_and_pairs_over_it(tmp_path):

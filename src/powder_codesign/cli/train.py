@@ -116,6 +116,9 @@ def env_options(func):
 @fidelity_option("Training fidelity.")
 @click.option("--warm-start", "warm_start", type=click.Path(exists=True, file_okay=False, path_type=Path),
               default=None, help="Folder of a trained run whose networks start this one.")
+@click.option("--warm-start-buffer", is_flag=True, default=False,
+              help="With --warm-start: also start from its replay buffer. Advised for DroQ-like learners (many "
+                   "updates per step), which otherwise undo the donor's policy on a near-empty buffer.")
 @click.option("--checkpoint-every", type=click.IntRange(min=1), default=None,
               help="Episodes between checkpoints (default 5, rounded up to a multiple of n_envs).")
 @click.option("--learner-config", "config", type=click.Path(exists=True, dir_okay=False, path_type=Path),
@@ -128,13 +131,15 @@ def env_options(func):
                    "given the same.")
 @env_options
 @JSON_OPTION
-def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, warm_start, checkpoint_every, config,
-                  learner, materials, target_mg, load_mg, as_json) -> None:
+def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, warm_start, warm_start_buffer,
+                  checkpoint_every, config, learner, materials, target_mg, load_mg, as_json) -> None:
     """Train (or resume) a policy (SAC, TQC, CrossQ or DroQ) for one design and seed; progress on stderr."""
     design = resolve_design(preset, depth, width, spikes)
     task = task_from_options(materials, target_mg, load_mg)
     run = TrainingRun(out, design, seed, fidelity=fidelity, task=task, settings=learner_settings(learner, config),
                       checkpoint_every=checkpoint_every)
+    if warm_start_buffer and warm_start is None:
+        raise click.UsageError("--warm-start-buffer needs --warm-start DIR")
     donor = None
     if warm_start is not None:
         donor = TrainingRun.from_folder(warm_start, "--warm-start")
@@ -146,7 +151,8 @@ def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, w
             bar.update(done - bar.n)
             bar.set_postfix_str(f"error {error_mg:.2f} mg", refresh=False)
 
-        state = run.train(episodes, warm_start=donor, progress=bar.disable, on_episode=on_episode)
+        state = run.train(episodes, warm_start=donor, progress=bar.disable, on_episode=on_episode,
+                          warm_start_buffer=warm_start_buffer)
     state["folder"] = str(run.folder)
     emit(state, as_json, lambda s: f"{s['key']} seed {s['seed']}: {s['episodes']} episodes, "
                                    f"{s['transitions']} transitions in {s['folder']}")
