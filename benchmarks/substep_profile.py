@@ -108,7 +108,7 @@ def main() -> None:
     K.select_near(p, sc, pairs, sim.solver, sim.material, True)
     K.solve_contacts(p, sc, pairs, sim.solver, sim.material, True)  # the first pass: the contacts' impulses
     n_in = int(np.sum(p.state == K.IN_SCENE))
-    n_pairs, n_near = int(pairs.start[-1]), int(sc.listed[K.NEAR])
+    n_pairs, n_near = int(pairs.start[-1]), int(sc.near_start[-1])
     stages = {
         "predict (+ SDF)": lambda r: _predict(r, _copy(p), _copy(sc), f, sim.solver, sim.material, sim.body, sim.tool),
         "drift test": lambda r: _drift(r, p, sc, pairs),

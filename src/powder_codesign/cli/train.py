@@ -134,12 +134,12 @@ def env_options(func):
 def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, warm_start, warm_start_buffer,
                   checkpoint_every, config, learner, materials, target_mg, load_mg, as_json) -> None:
     """Train (or resume) a policy (SAC, TQC, CrossQ or DroQ) for one design and seed; progress on stderr."""
+    if warm_start_buffer and warm_start is None:
+        raise click.UsageError("--warm-start-buffer needs --warm-start DIR")
     design = resolve_design(preset, depth, width, spikes)
     task = task_from_options(materials, target_mg, load_mg)
     run = TrainingRun(out, design, seed, fidelity=fidelity, task=task, settings=learner_settings(learner, config),
                       checkpoint_every=checkpoint_every)
-    if warm_start_buffer and warm_start is None:
-        raise click.UsageError("--warm-start-buffer needs --warm-start DIR")
     donor = None
     if warm_start is not None:
         donor = TrainingRun.from_folder(warm_start, "--warm-start")

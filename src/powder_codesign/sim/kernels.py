@@ -40,9 +40,6 @@ THETA, OMEGA, ALPHA, SHIFT, SHIFT_V, SHIFT_A = range(6)
 # number of rebuilds since the load, and of near-pair selections after a substep's first (select_near)
 REST, OVERFLOW, REBUILDS, RESELECTIONS = 0, 1, 2, 3
 
-# the sizes in Scratch.listed: the near pairs and the stale ones the first pass of a substep found
-NEAR, STALE = 0, 1
-
 #: mm beyond the reach within which a pair is near (select_near): the passes solve only the near pairs, selected
 #: again once a particle has moved half of it (a tenth of the diameter)
 NEAR_MARGIN = 0.036
@@ -124,8 +121,8 @@ class Scratch(NamedTuple):
     near_start: np.ndarray  # (n + 1,) int64 row offsets of the near pairs (select_near), rows as in Pairs
     near_j: np.ndarray  # (capacity,) int64 partner of each near pair
     near_k: np.ndarray  # (capacity,) int64 its index in the pair list
-    stale: np.ndarray  # (capacity,) int64 the other pairs that carry slip
-    listed: np.ndarray  # (2,) int64: how many of each (NEAR, STALE)
+    stale: np.ndarray  # (capacity,) int64 the other pairs that carry slip...
+    stale_count: np.ndarray  # (1,) int64 ...this many (the near ones: near_start[n])
 
 
 class Frame(NamedTuple):
@@ -150,7 +147,7 @@ def make_scratch(n: int, capacity: int) -> Scratch:
     """Work arrays for *n* particles and a pair list of *capacity*."""
     return Scratch(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), np.ones(n), np.zeros((n, 3)),
                    np.zeros(n + 1, dtype=np.int64), np.zeros(capacity, dtype=np.int64),
-                   np.zeros(capacity, dtype=np.int64), np.zeros(capacity, dtype=np.int64), np.zeros(2, dtype=np.int64))
+                   np.zeros(capacity, dtype=np.int64), np.zeros(capacity, dtype=np.int64), np.zeros(1, dtype=np.int64))
 
 
 @njit(**JIT)
@@ -291,7 +288,7 @@ def select_near(p: Particles, sc: Scratch, pairs: Pairs, solver: Solver, mat: Ma
                 sc.stale[stale] = k
                 stale += 1
     sc.near_start[pred.shape[0]] = near
-    sc.listed[NEAR], sc.listed[STALE] = near, stale
+    sc.stale_count[0] = stale
 
 
 @njit(**JIT)
@@ -399,7 +396,7 @@ def remember_static_slip(p: Particles, sc: Scratch, pairs: Pairs, solver: Solver
     near2 = (1.02 * d0) ** 2
     wake2 = (solver.wake_speed * solver.dt) ** 2
     pred, pos, pen0, slip = sc.pred, p.pos, pairs.pen0, pairs.slip
-    for q in range(sc.listed[STALE]):
+    for q in range(sc.stale_count[0]):
         k = sc.stale[q]
         slip[k, 0] = slip[k, 1] = slip[k, 2] = 0.0
     for i in range(pred.shape[0]):
