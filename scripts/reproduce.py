@@ -1,5 +1,16 @@
 """The paper's experiments at a scale this machine can run (issue 17), one subcommand each, resumable.
 
+    .venv/bin/python scripts/reproduce.py grid [--out results/reproduction/grid] [--runs runs/reproduction/grid] \\
+        [--episodes 5] [--seeds 2] [--episodes-per-material 2] [--workers 2] [--seed 0]
+
+``grid`` — the paper's grid (§IV-B, SPEC §5.1): the 27 designs, each fine-tuned ``--episodes`` low-fidelity
+episodes from the demo's base policy (DroQ trained on the standard tool, with its replay buffer) with
+``--seeds`` seeds, evaluated in both fidelities (E episodes per in-distribution powder), ``--workers``
+designs at a time. The grid run (``--runs``: the search package's run folder, resumed when it exists) gets
+its report (OUT/report: heat maps, anchor rankings, the fidelity gap), and OUT/findings.json and
+findings.md put each of the paper's grid findings beside ours (:mod:`powder_codesign.analysis.grid_findings`);
+OUT/results.csv is the run's table.
+
     .venv/bin/python scripts/reproduce.py table1 [--out results/reproduction/table1-policies] \\
         [--runs runs/reproduction/table1] [--episodes 20] [--episodes-per-material 3] [--workers 2] \\
         [--base droq-standard] [--seed 0]
@@ -27,14 +38,22 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
 from multiprocessing import get_context
 from pathlib import Path
 
 from powder_codesign.analysis.bench import BenchTable
+from powder_codesign.analysis.build import report
+from powder_codesign.analysis.grid_findings import grid_findings
 from powder_codesign.morphology import ToolDesign
+from powder_codesign.morphology.presets import grid_designs
+from powder_codesign.search import preset, run_grid
 from powder_codesign.search.base_policy import source_folder
+from powder_codesign.search.grid import grid_records
+from powder_codesign.search.layout import RunLayout
+from powder_codesign.sim.config import FIDELITY_NAMES
 from powder_codesign.train import TrainingRun
-from powder_codesign.utils.io import atomic_write_json
+from powder_codesign.utils.io import atomic_write_json, atomic_write_text
 
 
 def base_run(base: str) -> TrainingRun:
@@ -83,6 +102,33 @@ def table1(args: argparse.Namespace) -> None:
         "training_wall_s": round(trained, 1), "wall_s": round(time.monotonic() - started, 1)})
 
 
+def grid(args: argparse.Namespace) -> None:
+    out, runs = Path(args.out), Path(args.runs)
+    config = replace(preset("demo"), grid_budget=args.episodes, grid_seeds=args.seeds, grid_fidelities=FIDELITY_NAMES,
+                     eval_episodes=args.episodes_per_material, workers=args.workers, seed=args.seed)
+    started = time.monotonic()
+    names = None if args.designs is None else args.designs.split(",")
+    designs = grid_designs() if names is None else [ToolDesign.preset(n.strip()) for n in names]
+    print(f"grid: {len(designs)} designs × {args.seeds} seeds × {args.episodes} fine-tuning episodes from "
+          f"{config.base_policy}, evaluated in both fidelities (E = {args.episodes_per_material}), "
+          f"{args.workers} at a time, in {runs}", file=sys.stderr, flush=True)
+    summary = run_grid(config, runs, designs=designs, resume=RunLayout(runs).run_file.exists())
+    report(runs, out=out / "report", animation=False)
+    findings = grid_findings(grid_records(runs))
+    budget = (f"{args.episodes} low-fidelity episodes per seed from the base policy {config.base_policy!r} "
+              f"(a fine-tuning; the paper trained 3000 episodes × 3 seeds from scratch), {args.seeds} seeds, "
+              f"E = {args.episodes_per_material} episodes per powder and fidelity")
+    atomic_write_json(out / "findings.json", findings.to_dict())
+    atomic_write_text(out / "findings.md", f"Budget: {budget}.\n\n{findings.markdown()}")
+    atomic_write_text(out / "results.csv", RunLayout(runs).grid_csv.read_text(encoding="utf-8"))
+    atomic_write_json(out / "experiment.json", {
+        "experiment": "grid", "command": " ".join(["scripts/reproduce.py", *sys.argv[1:]]), "budget": budget,
+        "runs": str(runs), "episodes": args.episodes, "seeds": args.seeds,
+        "episodes_per_material": args.episodes_per_material, "seed": args.seed, "designs": summary["designs"],
+        "episodes_trained": summary["episodes"], "wall_s": round(time.monotonic() - started, 1)})
+    print(findings.markdown(), end="")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="experiment", required=True)
@@ -94,10 +140,20 @@ def main() -> None:
     t1.add_argument("--workers", type=int, default=2, help="designs trained at a time (one process each)")
     t1.add_argument("--base", default="droq-standard", help="a shipped base policy or a folder of runs")
     t1.add_argument("--seed", type=int, default=0, help="seed of the trainings and of the validation episodes")
+    g = sub.add_parser("grid", help="the 27 grid designs in both fidelities: heat maps, rankings, findings")
+    g.add_argument("--out", default="results/reproduction/grid")
+    g.add_argument("--runs", default="runs/reproduction/grid", help="the grid's run folder")
+    g.add_argument("--episodes", type=int, default=5, help="fine-tuning episodes per design and seed")
+    g.add_argument("--seeds", type=int, default=2, help="learner seeds per design")
+    g.add_argument("--episodes-per-material", type=int, default=2)
+    g.add_argument("--workers", type=int, default=2, help="designs trained at a time (one process each)")
+    g.add_argument("--seed", type=int, default=0, help="the first learner seed and the evaluation seed")
+    g.add_argument("--designs", default=None, help="comma-separated preset names (default: the 27 grid designs)")
     args = parser.parse_args()
-    if args.episodes < 1 or args.episodes_per_material < 1 or args.workers < 1:
-        parser.error("--episodes, --episodes-per-material and --workers must be ≥ 1")
-    table1(args)
+    for name in ("episodes", "episodes_per_material", "workers", "seeds"):
+        if getattr(args, name, 1) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be ≥ 1, not {getattr(args, name)}")
+    {"table1": table1, "grid": grid}[args.experiment](args)
 
 
 if __name__ == "__main__":

@@ -16,16 +16,19 @@ def run(*args: str, env=None) -> subprocess.CompletedProcess:
 
 
 def test_bad_options_fail_in_one_line(tmp_path):
-    out = str(tmp_path / "s")
+    out, grid = str(tmp_path / "s"), str(tmp_path / "g")
     for args, message in [(("search", "--workers", "0", "--out", out), "workers: 0 must be an integer ≥ 1"),
                           (("search", "--scheduler", "tcp://127.0.0.1:9", "--out", out),
                            "scheduler: 'tcp://127.0.0.1:9' is unreachable (Connection refused)"),
                           (("search", "--settings", "fast"), "'fast' is not one of"),
-                          (("grid", "--designs", "nope", "--out", str(tmp_path / "g")), "preset: 'nope'")]:
+                          (("grid", "--designs", "nope", "--out", grid), "preset: 'nope'"),
+                          (("grid", "--workers", "2", "--scheduler", "tcp://127.0.0.1:9", "--out", grid),
+                           "workers: 2 with a scheduler"),
+                          (("grid", "--workers", "0", "--out", grid), "workers: 0 must be an integer ≥ 1")]:
         proc = run(*args)
         assert proc.returncode == 2, proc.stderr
         assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert not (tmp_path / "s").exists()  # nothing was started
+    assert not (tmp_path / "s").exists() and not (tmp_path / "g").exists()  # nothing was started
 
 
 def test_grid_and_search_with_a_settings_file(tmp_path):

@@ -1,12 +1,19 @@
-"""A tiny real grid search in both fidelities, resumable."""
+"""A tiny real grid search in both fidelities, resumable; designs side by side on a pool."""
 
 from __future__ import annotations
 
 import csv
+import importlib
+from contextlib import contextmanager
 from dataclasses import replace
 
+import pytest
+
 from powder_codesign import ToolDesign
+from powder_codesign.errors import InputError
+from powder_codesign.morphology.presets import grid_designs
 from powder_codesign.search import Registry, run_grid
+from powder_codesign.search.trial import run_trial
 
 
 def test_tiny_grid_in_both_fidelities_resumes(tmp_path, tiny):
@@ -19,3 +26,53 @@ def test_tiny_grid_in_both_fidelities_resumes(tmp_path, tiny):
     assert summary["episodes"] == 4 and (tmp_path / "results.json").exists()
     again = run_grid(config, tmp_path, designs=designs, resume=True, log=lambda m: None)
     assert len(Registry(tmp_path)) == 2 and again["best"] == summary["best"]
+
+
+class NewestFirst:
+    """Runs each trial in this process when it is submitted and gives back the newest result first, while two
+    are in flight: a completion order a two-worker pool can give, made repeatable."""
+
+    description = "2 in flight, newest result first"
+
+    def __init__(self):
+        self.outcomes, self.most_in_flight = {}, 0
+
+    def capacity(self):
+        return 2
+
+    def submit(self, task, name):
+        self.outcomes[name] = run_trial(task)
+        self.most_in_flight = max(self.most_in_flight, len(self.outcomes))
+        return name
+
+    def wait(self, handles):
+        return [(handles[-1], self.outcomes.pop(handles[-1]))]
+
+
+def test_grid_designs_in_flight_side_by_side_keep_their_order_and_resume(tmp_path, tiny, fake, monkeypatch):
+    pool = NewestFirst()
+
+    @contextmanager
+    def open_pool(workers, scheduler, run_dir, log):
+        yield pool
+
+    designs = grid_designs()[:5]
+    serial = run_grid(tiny, tmp_path / "serial", designs=designs, log=lambda m: None)
+    # the module, not the function the package exports as ``grid``
+    monkeypatch.setattr(importlib.import_module("powder_codesign.search.grid"), "open_pool", open_pool)
+    side_by_side = run_grid(tiny, tmp_path / "two", designs=designs, log=lambda m: None)
+    assert pool.most_in_flight == 2
+    recorded = [r.key for r in Registry(tmp_path / "two")]
+    assert sorted(recorded) == sorted(d.key for d in designs) and recorded != [d.key for d in designs]
+    rows = list(csv.DictReader((tmp_path / "two" / "results.csv").read_text().splitlines()))
+    assert [r["key"] for r in rows] == [d.key for d in designs]
+    assert [r["score"] for r in side_by_side["results"]] == [r["score"] for r in serial["results"]]
+    fake.clear()
+    again = run_grid(tiny, tmp_path / "two", designs=designs, resume=True, log=lambda m: None)
+    assert fake == [] and again["best"] == serial["best"]
+
+
+def test_grid_refuses_workers_beside_a_scheduler_before_touching_the_folder(tmp_path, tiny):
+    with pytest.raises(InputError, match="workers: 2 with a scheduler"):
+        run_grid(replace(tiny, workers=2), tmp_path / "grid", scheduler="tcp://127.0.0.1:8786")
+    assert not (tmp_path / "grid").exists()

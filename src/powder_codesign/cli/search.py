@@ -28,6 +28,12 @@ SEED_OPTION = click.option("--seed", type=int, default=None,
 CONFIG_OPTION = click.option("--config", "config_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
                              default=None, help="A YAML or TOML file of search settings (may name a preset).")
 RESUME_OPTION = click.option("--resume", is_flag=True, help="Continue the run in --out (finished work is kept).")
+WORKERS_OPTION = click.option("--workers", type=int, default=None,
+                              help="Trials in flight on this machine; N > 1 runs them on N Dask worker processes "
+                                   "(default: the settings' workers).")
+SCHEDULER_OPTION = click.option("--scheduler", default=None, metavar="ADDRESS",
+                                help="Run the trials on the workers of this running Dask scheduler, e.g. "
+                                     "tcp://host:8786 (they must see --out at the same path).")
 
 
 def _human_search(r: dict[str, Any]) -> str:
@@ -58,12 +64,8 @@ def _search_with_bar(config: SearchConfig, out: Path, **kwargs: Any) -> dict[str
               help="A grid run whose results warm-start the search (default: run the grid in OUT/grid when the "
                    "settings ask for a grid warm start).")
 @click.option("--no-grid", is_flag=True, help="No grid warm start.")
-@click.option("--workers", type=int, default=None,
-              help="Trials in flight on this machine; N > 1 runs them on N Dask worker processes (default: the "
-                   "settings' workers, 1).")
-@click.option("--scheduler", default=None, metavar="ADDRESS",
-              help="Run the trials on the workers of this running Dask scheduler, e.g. tcp://host:8786 (they must "
-                   "see --out at the same path).")
+@WORKERS_OPTION
+@SCHEDULER_OPTION
 @SEED_OPTION
 @RESUME_OPTION
 @out_option("search", "Run folder.")
@@ -98,21 +100,23 @@ def search_command(preset_name, config_file, similarity, budget_episodes, grid_d
 @CONFIG_OPTION
 @click.option("--designs", default=None, metavar="NAMES",
               help="Comma-separated preset names or design keys (default: the 27 grid designs).")
+@WORKERS_OPTION
+@SCHEDULER_OPTION
 @SEED_OPTION
 @RESUME_OPTION
 @out_option("grid", "Run folder.")
 @JSON_OPTION
-def grid_command(preset_name, config_file, designs, seed, resume, out, as_json) -> None:
+def grid_command(preset_name, config_file, designs, workers, scheduler, seed, resume, out, as_json) -> None:
     """Grid search: train every grid design with n seeds, evaluate both fidelities."""
     from powder_codesign.search import run_grid
 
     config = load_config(preset_name, config_file)
-    if seed is not None:
-        config = replace(config, seed=seed)
+    changes = {k: v for k, v in (("workers", workers), ("seed", seed)) if v is not None}
+    config = replace(config, **changes)
     chosen = None
     if designs:
         chosen = [_design(name.strip()) for name in designs.split(",") if name.strip()]
-    summary = run_grid(config, out, designs=chosen, resume=resume, log=progress)
+    summary = run_grid(config, out, designs=chosen, resume=resume, log=progress, scheduler=scheduler)
     summary.pop("results")
     emit(summary, as_json, lambda r: f"{r['designs']} designs, {r['episodes']} episodes; best {r['best']} "
                                      f"({r['best_error_mg']:.3f} mg); results in {r['run']}/results.csv")

@@ -30,8 +30,7 @@ from powder_codesign.search.driver import MAX_ASKS, Driver
 from powder_codesign.search.grid import grid_records, run_grid
 from powder_codesign.search.layout import RunLayout
 from powder_codesign.search.objective import Objective
-from powder_codesign.search.parallel import check_address
-from powder_codesign.search.pool import open_pool
+from powder_codesign.search.pool import check_pool, open_pool
 from powder_codesign.search.registry import Registry, TrialRecord
 from powder_codesign.search.run import prepare_run
 from powder_codesign.utils.io import atomic_write_json, atomic_write_text
@@ -101,14 +100,14 @@ def _new_session(out: Path) -> str:
 
 
 def _warm_start_records(config: SearchConfig, out: Path, registry: Registry, grid_dir: Path | None,
-                        log: Log) -> list[TrialRecord]:
+                        log: Log, scheduler: str | None) -> list[TrialRecord]:
     """The grid's results as ``warmstart`` records of this run (running the grid first if it has none)."""
     if not config.grid_warm_start and grid_dir is None:
         return []
     if grid_dir is None:
         grid_dir = RunLayout(out).grid
         log(f"search: grid warm start from {grid_dir}")
-        run_grid(config, grid_dir, resume=True, log=log)
+        run_grid(config, grid_dir, resume=True, log=log, scheduler=scheduler)
     elif not (Path(grid_dir) / Registry.FILENAME).exists():
         raise InputError(f"grid: {str(grid_dir)!r} holds no grid run (no {Registry.FILENAME})")
     grid_dir = Path(grid_dir)
@@ -139,15 +138,12 @@ def run_search(config: SearchConfig, out: str | Path, resume: bool = False, grid
     :param on_progress: called with (episodes spent by the recorded trials, ``config.total_episodes``) at
         the start and after each trial (e.g. to drive a progress bar).
     """
-    if scheduler is not None:
-        if config.workers != 1:
-            raise InputError(f"workers: {config.workers} with a scheduler; the cluster's worker threads set the "
-                             f"trials in flight, so give either workers > 1 (a local cluster) or a scheduler")
-        check_address(scheduler)
+    check_pool(config.workers, scheduler)
     out = Path(out)
     prepare_run(out, config, "search", resume, extra={"grid": None if grid_dir is None else str(grid_dir)})
     registry = Registry(out)
-    warm = _warm_start_records(config, out, registry, None if grid_dir is None else Path(grid_dir), log)
+    warm = _warm_start_records(config, out, registry, None if grid_dir is None else Path(grid_dir), log,
+                                scheduler)
     view = Registry(out, records=[r for r in registry if r.kind != "trial"])
     objective = Objective(config, out, view, kind="trial", log=log)
     session = _new_session(out)

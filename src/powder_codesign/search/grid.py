@@ -1,6 +1,7 @@
 """Grid search (paper §IV-B, SPEC §5.1): every grid design trained with n seeds, evaluated in each fidelity.
 
-Results go to ``<run>/results.csv`` and ``results.json``; the run resumes from its registry.
+The designs run ``workers`` at a time on the search's pools (:mod:`.pool`); results go to
+``<run>/results.csv`` and ``results.json`` in the designs' order; the run resumes from its registry.
 """
 
 from __future__ import annotations
@@ -16,8 +17,10 @@ from powder_codesign.morphology.presets import grid_designs
 from powder_codesign.search.config import SearchConfig
 from powder_codesign.search.layout import RunLayout
 from powder_codesign.search.objective import Objective
+from powder_codesign.search.pool import Pool, check_pool, open_pool
 from powder_codesign.search.registry import Registry, TrialRecord
 from powder_codesign.search.run import prepare_run
+from powder_codesign.search.trial import TrialTask
 from powder_codesign.utils.io import atomic_write_json, atomic_write_text
 from powder_codesign.utils.log import Log, stderr_log
 
@@ -28,19 +31,43 @@ def grid_fidelities(config: SearchConfig) -> tuple[str, ...]:
 
 
 def run_grid(config: SearchConfig, out: str | Path, designs: Sequence[ToolDesign] | None = None,
-             resume: bool = False, log: Log = stderr_log) -> dict[str, Any]:
-    """Train and evaluate *designs* (default: the 27 of :func:`grid_designs`); return the summary."""
+             resume: bool = False, log: Log = stderr_log, scheduler: str | None = None) -> dict[str, Any]:
+    """Train and evaluate *designs* (default: the 27 of :func:`grid_designs`), ``config.workers`` at a time
+    (or on *scheduler*'s Dask workers); return the summary."""
+    check_pool(config.workers, scheduler)
     out = Path(out)
     designs = list(grid_designs() if designs is None else designs)
     prepare_run(out, config, "grid", resume, extra={"designs": [d.key for d in designs]})
     registry = Registry(out)
     objective = Objective(config, out, registry, kind="grid", seeds=range(config.seed, config.seed + config.grid_seeds),
                           fidelities=grid_fidelities(config), use_similarity=False, log=log)
-    records = []
-    for i, design in enumerate(designs):
-        log(f"grid: design {i + 1}/{len(designs)}")
-        records.append(objective(design, config.grid_episodes))
-    return write_results(out, records)
+    records = {d.key: r for d in designs if (r := objective.cached(d, config.grid_episodes)) is not None}
+    todo = [d for d in designs if d.key not in records]
+    if todo:
+        with open_pool(config.workers, scheduler, out, log) as pool:
+            records.update(_train_designs(objective, pool, todo, config.grid_episodes, len(designs) - len(todo),
+                                          len(designs)))
+    return write_results(out, [records[d.key] for d in designs])
+
+
+def _train_designs(objective: Objective, pool: Pool, designs: list[ToolDesign], budget: int, done: int,
+                   total: int) -> dict[str, TrialRecord]:
+    """Run *designs* on *pool*, as many at a time as it takes; each record is appended as its trial ends."""
+    queue, running, records = list(designs), {}, {}
+    while queue or running:
+        while queue and len(running) < pool.capacity():
+            design = queue.pop(0)
+            plan = objective.plan(design, budget)
+            objective.log(f"[grid] {design.key} budget {budget}: {plan.describe()}, seeds {list(objective.seeds)}")
+            running[pool.submit(TrialTask.of(objective, design, budget, plan), f"grid-{design.key}")] = design, plan
+        for handle, outcome in pool.wait(list(running)):
+            design, plan = running.pop(handle)
+            record = objective.registry.append(objective.make_record(design, budget, plan, outcome,
+                                                                     objective.registry.next_index()))
+            records[design.key] = record
+            done += 1
+            objective.report(f"grid {done}/{total}", record, outcome)
+    return records
 
 
 def write_results(out: Path, records: list[TrialRecord]) -> dict[str, Any]:

@@ -12,7 +12,9 @@ from itertools import count
 from pathlib import Path
 from typing import Protocol
 
+from powder_codesign.errors import InputError
 from powder_codesign.search.objective import Outcome
+from powder_codesign.search.parallel import check_address
 from powder_codesign.search.trial import TrialTask, run_trial
 from powder_codesign.utils.log import Log
 
@@ -51,6 +53,17 @@ class SerialPool:
 
     def wait(self, handles: list[Hashable]) -> list[tuple[Hashable, Outcome]]:
         return [(h, self._done.pop(h)) for h in handles if h in self._done]  # type: ignore[index]
+
+
+def check_pool(workers: int, scheduler: str | None) -> None:
+    """Refuse *workers* > 1 beside a *scheduler* (the cluster's worker threads set the trials in flight) and a
+    malformed scheduler address, before a run folder is touched."""
+    if scheduler is None:
+        return
+    if workers != 1:
+        raise InputError(f"workers: {workers} with a scheduler; the cluster's worker threads set the "
+                         f"trials in flight, so give either workers > 1 (a local cluster) or a scheduler")
+    check_address(scheduler)
 
 
 @contextmanager
