@@ -27,13 +27,24 @@ design, of this invocation; a resumed design counts only the episodes it trained
 (``validation.json``, ``.csv``, ``.md``, ``.png``) are written to OUT as the CLI writes them.
 
 The paper trained 3000 episodes × 3 seeds per design; ``--episodes 20`` from a base trained on the standard
-tool is a fine-tuning, and the output says so. The other experiments of issue 17 (the grid, plain against
-similarity BOHB, the best design against the standard tool) are not scripted yet: docs/reproduction.md.
+tool is a fine-tuning, and the output says so.
+
+    .venv/bin/python scripts/reproduce.py best [--design config-2] [--out results/reproduction/best] \\
+        [--runs runs/reproduction/best] [--learner configs/learners/droq.yaml] [--episodes 330] [--seeds 0,1,2] \\
+        [--episodes-per-material 3] [--workers 2] [--seed 0]
+
+``best`` — a co-designed tool against the standard tool (paper §IV-D): both are trained ``--episodes``
+low-fidelity episodes per seed with the learner (runs in ``--runs``, ``<root>/<design key>/seed-<n>`` as
+``learning_run.py`` writes them: finished runs are used as they are, unfinished ones resumed), then
+evaluated in high fidelity on the seven powders of Table I (in- and out-of-distribution) on the same
+episodes. OUT/best.json, best.md (per powder: the twin's errors and change, the bench's beside them, and the
+paper's −45 %) and best.png.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import subprocess
 import sys
 import time
@@ -41,6 +52,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
 
 from powder_codesign.analysis.bench import BenchTable
 from powder_codesign.analysis.build import report
@@ -53,7 +65,7 @@ from powder_codesign.search.grid import grid_records
 from powder_codesign.search.layout import RunLayout
 from powder_codesign.sim.config import FIDELITY_NAMES
 from powder_codesign.train import TrainingRun
-from powder_codesign.utils.io import atomic_write_json, atomic_write_text
+from powder_codesign.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 
 
 def base_run(base: str) -> TrainingRun:
@@ -129,6 +141,148 @@ def grid(args: argparse.Namespace) -> None:
     print(findings.markdown(), end="")
 
 
+# ------------------------------------------------------------------------------ best against standard
+#: The paper's real-bench means (Table I, §IV-D): over the in-distribution powders and over all seven.
+PAPER_BENCH_MG = {"in-distribution": {"standard": 1.93, "config-2": 1.17, "config-b": 0.81},
+                  "all seven": {"standard": 4.09, "config-b": 2.23}}
+
+
+def train_and_evaluate(root: str, key: str, seed: int, learner: str, episodes: int, episodes_per_material: int,
+                       eval_seed: int) -> tuple[str, int, dict[str, list[float]], float]:
+    """Train (or resume) *key*'s run of *seed* in low fidelity to *episodes*, then evaluate it in high fidelity
+    on the seven powders of Table I (the same episodes for every design and seed)."""
+    from powder_codesign.env.task import IN_DISTRIBUTION, OUT_OF_DISTRIBUTION, TaskConfig
+    from powder_codesign.search.trial import limit_threads
+    from powder_codesign.train import LearnerSettings, evaluate
+
+    limit_threads()
+    started = time.monotonic()
+    run = TrainingRun(root, ToolDesign.from_key(key), seed, settings=LearnerSettings.load(learner))
+    run.train(episodes, progress=False)
+    task = TaskConfig(materials=(*IN_DISTRIBUTION, *OUT_OF_DISTRIBUTION))
+    result = evaluate(run.controller(), run.design, "high", episodes_per_material=episodes_per_material, task=task,
+                      seed=eval_seed)
+    return key, seed, {m: [float(e) for e in v] for m, v in result.errors.items()}, time.monotonic() - started
+
+
+def best(args: argparse.Namespace) -> None:
+    from powder_codesign.env.task import IN_DISTRIBUTION
+
+    out, runs = Path(args.out), Path(args.runs)
+    designs = {"standard": ToolDesign().key, args.design: ToolDesign.preset(args.design).key}
+    seeds = [int(s) for s in args.seeds.split(",")]
+    started = time.monotonic()
+    print(f"best: {args.design} against the standard tool, {len(seeds)} seeds × {args.episodes} low-fidelity "
+          f"episodes ({args.learner}; trained runs in {runs} are resumed), then E = {args.episodes_per_material} "
+          f"high-fidelity episodes per powder", file=sys.stderr, flush=True)
+    errors: dict[str, dict[str, list[list[float]]]] = {name: {} for name in designs}
+    with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as pool:
+        jobs = {pool.submit(train_and_evaluate, str(runs), key, seed, args.learner, args.episodes,
+                            args.episodes_per_material, args.seed): name
+                for name, key in designs.items() for seed in seeds}
+        for done, job in enumerate(as_completed(jobs), 1):
+            key, seed, per_material, took = job.result()
+            for material, values in per_material.items():
+                errors[jobs[job]].setdefault(material, []).append(values)
+            mean = statistics.fmean(e for values in per_material.values() for e in values)
+            print(f"[{done}/{len(jobs)}] {jobs[job]} seed {seed}: mean error {mean:.2f} mg ({took:.0f} s)",
+                  file=sys.stderr, flush=True)
+    bench = BenchTable.shipped()
+    materials = list(errors["standard"])
+    rows = []
+    for material in materials:
+        row: dict[str, Any] = {"material": material, "in_distribution": material in IN_DISTRIBUTION}
+        for name, key in designs.items():
+            row[f"{name}_mg"] = statistics.fmean(e for values in errors[name][material] for e in values)
+            row[f"{name}_seed_means_mg"] = [statistics.fmean(v) for v in errors[name][material]]
+            row[f"{name}_bench_mg"] = _bench(bench, key, material)
+        rows.append(row)
+    summary = {group: _change(rows, designs, keep) for group, keep in
+               (("in-distribution", lambda r: r["in_distribution"]), ("all seven", lambda r: True))}
+    result = {"experiment": "best", "command": " ".join(["scripts/reproduce.py", *sys.argv[1:]]),
+              "budget": f"{args.episodes} low-fidelity episodes × {len(seeds)} seeds per design ({args.learner}), "
+                        f"E = {args.episodes_per_material} high-fidelity episodes per powder",
+              "design": args.design, "keys": designs, "seeds": seeds, "evaluation_seed": args.seed,
+              "rows": rows, "summary": summary, "paper_bench_mg": PAPER_BENCH_MG,
+              "wall_s": round(time.monotonic() - started, 1)}
+    atomic_write_json(out / "best.json", result)
+    atomic_write_text(out / "best.md", _best_markdown(result))
+    atomic_write_bytes(out / "best.png", _best_figure(result))
+    print(_best_markdown(result), end="")
+
+
+def _bench(bench: BenchTable, key: str, material: str) -> float | None:
+    try:
+        return bench.measurement(key, material).error_mg
+    except StopIteration:
+        return None
+
+
+def _change(rows: list[dict[str, Any]], designs: dict[str, str], keep: Any) -> dict[str, Any]:
+    """Mean errors of both designs over the kept powders, twin and bench, and the design's change in %."""
+    name = next(n for n in designs if n != "standard")
+    kept = [r for r in rows if keep(r)]
+    out: dict[str, Any] = {}
+    for source in ("", "_bench"):
+        means = {n: [r[f"{n}{source}_mg"] for r in kept] for n in designs}
+        if any(v is None for values in means.values() for v in values):
+            continue
+        a, b = statistics.fmean(means["standard"]), statistics.fmean(means[name])
+        out["twin" if not source else "bench"] = {"standard_mg": a, f"{name}_mg": b, "change": b / a - 1}
+    return out
+
+
+def _best_markdown(result: dict[str, Any]) -> str:
+    name = result["design"]
+    lines = [f"Budget: {result['budget']}.", "",
+             f"| powder | standard, twin | {name}, twin | change | standard, bench | {name}, bench | change |",
+             "|---|---|---|---|---|---|---|"]
+    for r in result["rows"]:
+        bench = (r["standard_bench_mg"], r[f"{name}_bench_mg"])
+        bench_text = (f"{bench[0]:.2f} | {bench[1]:.2f} | {bench[1] / bench[0] - 1:+.0%}" if None not in bench
+                      else "— | — | —")
+        label = r["material"].replace("_", " ") + ("" if r["in_distribution"] else " (OOD)")
+        lines.append(f"| {label} | {r['standard_mg']:.2f} | {r[f'{name}_mg']:.2f} | "
+                     f"{r[f'{name}_mg'] / r['standard_mg'] - 1:+.0%} | {bench_text} |")
+    for group, s in result["summary"].items():
+        twin, bench = s.get("twin"), s.get("bench")
+        cells = [f"{twin['standard_mg']:.2f}", f"{twin[f'{name}_mg']:.2f}", f"{twin['change']:+.0%}"]
+        cells += ([f"{bench['standard_mg']:.2f}", f"{bench[f'{name}_mg']:.2f}", f"{bench['change']:+.0%}"]
+                  if bench else ["—"] * 3)
+        lines.append(f"| **mean, {group}** | " + " | ".join(cells) + " |")
+    iid, every = result["paper_bench_mg"]["in-distribution"], result["paper_bench_mg"]["all seven"]
+    lines += ["", f"The paper's bench: in-distribution standard {iid['standard']} mg, Config 2 {iid['config-2']} mg, "
+              f"BOHB's Config B {iid['config-b']} mg; all seven powders standard {every['standard']} mg, Config B "
+              f"{every['config-b']} mg (−45 %)."]
+    return "\n".join(lines) + "\n"
+
+
+def _best_figure(result: dict[str, Any]) -> bytes:
+    """Per powder: both designs' twin errors (bars, with the seeds' means as dots) and the bench's (markers)."""
+    import numpy as np
+
+    from powder_codesign.viz import style
+
+    name, rows = result["design"], result["rows"]
+    fig = style.figure(8.0, 3.6)
+    ax = fig.add_subplot(111)
+    x = np.arange(len(rows))
+    for offset, design, colour in ((-0.2, "standard", "tab:gray"), (0.2, name, "tab:blue")):
+        ax.bar(x + offset, [r[f"{design}_mg"] for r in rows], 0.38, color=colour, alpha=0.8, label=f"{design}, twin")
+        for i, r in enumerate(rows):
+            ax.plot([i + offset] * len(r[f"{design}_seed_means_mg"]), r[f"{design}_seed_means_mg"], ".", color="k",
+                    ms=3)
+            if r[f"{design}_bench_mg"] is not None:
+                ax.plot(i + offset, r[f"{design}_bench_mg"], "D", color=colour, mec="k", ms=6,
+                        label=f"{design}, bench" if i == 0 else None)
+    ax.set_xticks(x, [r["material"].replace("_", " ") for r in rows], rotation=20, fontsize=8)
+    ax.set_ylabel("weighing error (mg)")
+    ax.set_title(f"{name} against the standard tool, high fidelity (dots: seeds; diamonds: the paper's bench)",
+                 fontsize=9)
+    ax.legend(fontsize=7, ncol=2)
+    return style.png(fig)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="experiment", required=True)
@@ -149,11 +303,22 @@ def main() -> None:
     g.add_argument("--workers", type=int, default=2, help="designs trained at a time (one process each)")
     g.add_argument("--seed", type=int, default=0, help="the first learner seed and the evaluation seed")
     g.add_argument("--designs", default=None, help="comma-separated preset names (default: the 27 grid designs)")
+    b = sub.add_parser("best", help="a co-designed tool against the standard tool, per powder, in high fidelity")
+    b.add_argument("--design", default="config-2", help="the co-designed tool (a preset name)")
+    b.add_argument("--out", default="results/reproduction/best")
+    b.add_argument("--runs", default="runs/reproduction/best",
+                   help="root of the training runs (<root>/<design key>/seed-<n>, as learning_run.py writes them)")
+    b.add_argument("--learner", default="configs/learners/droq.yaml", help="the learner's settings file")
+    b.add_argument("--episodes", type=int, default=330, help="low-fidelity training episodes per seed")
+    b.add_argument("--seeds", default="0,1,2", help="learner seeds, comma-separated")
+    b.add_argument("--episodes-per-material", type=int, default=3)
+    b.add_argument("--workers", type=int, default=2, help="runs trained and evaluated at a time")
+    b.add_argument("--seed", type=int, default=0, help="the evaluation seed")
     args = parser.parse_args()
     for name in ("episodes", "episodes_per_material", "workers", "seeds"):
-        if getattr(args, name, 1) < 1:
+        if isinstance(getattr(args, name, None), int) and getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be ≥ 1, not {getattr(args, name)}")
-    {"table1": table1, "grid": grid}[args.experiment](args)
+    {"table1": table1, "grid": grid, "best": best}[args.experiment](args)
 
 
 if __name__ == "__main__":
