@@ -39,6 +39,17 @@ low-fidelity episodes per seed with the learner (runs in ``--runs``, ``<root>/<d
 evaluated in high fidelity on the seven powders of Table I (in- and out-of-distribution) on the same
 episodes. OUT/best.json, best.md (per powder: the twin's errors and change, the bench's beside them, and the
 paper's −45 %) and best.png.
+
+    .venv/bin/python scripts/reproduce.py similarity [--out results/reproduction/similarity] \\
+        [--runs runs/reproduction/similarity] [--seeds 0,1,2] [--budget-episodes 90] [--eval-episodes 1] [--workers 2]
+
+``similarity`` — plain against similarity BOHB (paper §IV-C, SPEC §5.3) at equal episode budgets: one search
+per (variant, optimiser seed) on the demo preset with rungs 3, 9 and 27 episodes (a warm start at φ = 0.33
+trains 1, 3 or 9), each in its own run folder ``RUNS/<variant>-seed<k>`` (resumed if it exists), one
+process each and ``--workers`` at a time (each search is the reproducible one-worker search).
+OUT/comparison.json and comparison.md (unique configurations, trials, warm starts and their hit rate,
+episodes, best error per search and their means, the paper's 106 against 136) and OUT/exploration.png
+(unique configurations against episodes spent).
 """
 
 from __future__ import annotations
@@ -63,6 +74,7 @@ from powder_codesign.search import preset, run_grid
 from powder_codesign.search.base_policy import source_folder
 from powder_codesign.search.grid import grid_records
 from powder_codesign.search.layout import RunLayout
+from powder_codesign.search.registry import Registry
 from powder_codesign.sim.config import FIDELITY_NAMES
 from powder_codesign.train import TrainingRun
 from powder_codesign.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text
@@ -139,6 +151,84 @@ def grid(args: argparse.Namespace) -> None:
         "episodes_per_material": args.episodes_per_material, "seed": args.seed, "designs": summary["designs"],
         "episodes_trained": summary["episodes"], "wall_s": round(time.monotonic() - started, 1)})
     print(findings.markdown(), end="")
+
+
+# ------------------------------------------------------------------------------ plain against similarity BOHB
+VARIANTS = {"bohb": False, "similarity-bohb": True}
+
+
+def one_search(runs: str, variant: str, seed: int, budget: int, eval_episodes: int) -> dict[str, Any]:
+    """One search of *variant* with optimiser *seed* on the reduced preset (resumed if its folder exists)."""
+    from powder_codesign.search import run_search
+    from powder_codesign.search.trial import limit_threads
+    from powder_codesign.utils.log import quiet
+
+    limit_threads()
+    config = replace(preset("demo"), b_min=3, b_max=27, total_episodes=budget, seed=seed, workers=1,
+                     use_similarity=VARIANTS[variant], eval_episodes=eval_episodes)
+    folder = Path(runs) / f"{variant}-seed{seed}"
+    started = time.monotonic()
+    summary = run_search(config, folder, resume=RunLayout(folder).run_file.exists(), log=quiet, best_stl=1)
+    trials = [r for r in Registry(folder) if r.kind == "trial"]
+    return {"variant": variant, "seed": seed, "folder": str(folder),
+            "unique_configurations": summary["unique_configurations"], "trials": summary["trials"],
+            "warm_starts": summary["warm_starts"], "hit_rate": summary["warm_starts"] / max(1, len(trials)),
+            "episodes_spent": summary["episodes_spent"],
+            "best_error_mg": summary["best"][0]["error_mg"] if summary["best"] else None,
+            "best_key": summary["best"][0]["key"] if summary["best"] else None,
+            "seconds": round(time.monotonic() - started, 1)}
+
+
+def similarity(args: argparse.Namespace) -> None:
+    from powder_codesign.analysis.figures import unique_configurations
+
+    out, runs = Path(args.out), Path(args.runs)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    started = time.monotonic()
+    print(f"similarity: plain against similarity BOHB, optimiser seeds {seeds}, {args.budget_episodes} episodes "
+          f"per search (rungs 3/9/27 from the base policy), {args.workers} searches at a time, in {runs}",
+          file=sys.stderr, flush=True)
+    rows = []
+    with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as pool:
+        jobs = [pool.submit(one_search, str(runs), variant, seed, args.budget_episodes, args.eval_episodes)
+                for seed in seeds for variant in VARIANTS]
+        for done, job in enumerate(as_completed(jobs), 1):
+            rows.append(job.result())
+            r = rows[-1]
+            print(f"[{done}/{len(jobs)}] {r['variant']} seed {r['seed']}: {r['unique_configurations']} unique "
+                  f"configurations, {r['warm_starts']} warm starts, best {r['best_error_mg']} mg, {r['seconds']:.0f} s",
+                  file=sys.stderr, flush=True)
+    rows.sort(key=lambda r: (r["seed"], r["variant"]))
+    means = {v: {k: statistics.fmean(r[k] for r in rows if r["variant"] == v and r[k] is not None)
+                 for k in ("unique_configurations", "warm_starts", "hit_rate", "best_error_mg")} for v in VARIANTS}
+    result = {"experiment": "similarity", "command": " ".join(["scripts/reproduce.py", *sys.argv[1:]]),
+              "budget": f"{args.budget_episodes} training episodes per search (rungs 3, 9, 27 episodes, the demo's "
+                        f"base policy and learner; the paper: 200,000 episodes, rungs 330–3000), E = "
+                        f"{args.eval_episodes} low-fidelity episodes per powder", "seeds": seeds, "runs": rows,
+              "means": means, "paper": {"bohb": 106, "similarity-bohb": 136},
+              "wall_s": round(time.monotonic() - started, 1)}
+    atomic_write_json(out / "comparison.json", result)
+    curves = [(f"{r['variant']} seed {r['seed']}", [p for _, p in Registry(r["folder"]).progress()]) for r in rows]
+    atomic_write_bytes(out / "exploration.png", unique_configurations(curves))
+    atomic_write_text(out / "comparison.md", _similarity_markdown(result))
+    print(_similarity_markdown(result), end="")
+
+
+def _similarity_markdown(result: dict[str, Any]) -> str:
+    lines = [f"Budget: {result['budget']}.", "",
+             "| variant | seed | unique configurations | trials | warm starts (hit rate) | episodes | best (mg) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in result["runs"]:
+        best = "—" if r["best_error_mg"] is None else f"{r['best_error_mg']:.3f}"
+        lines.append(f"| {r['variant']} | {r['seed']} | {r['unique_configurations']} | {r['trials']} | "
+                     f"{r['warm_starts']} ({r['hit_rate']:.0%}) | {r['episodes_spent']} | {best} |")
+    for variant, m in result["means"].items():
+        lines.append(f"| **{variant}** | mean | {m['unique_configurations']:.1f} | | {m['warm_starts']:.1f} "
+                     f"({m['hit_rate']:.0%}) | | {m['best_error_mg']:.3f} |")
+    plain, sim = (result["means"][v]["unique_configurations"] for v in VARIANTS)
+    lines += ["", f"Unique configurations: similarity BOHB {sim / plain - 1:+.0%} against plain BOHB (the paper: "
+              f"136 against 106, +28 %, within 200,000 episodes)."]
+    return "\n".join(lines) + "\n"
 
 
 # ------------------------------------------------------------------------------ best against standard
@@ -314,11 +404,18 @@ def main() -> None:
     b.add_argument("--episodes-per-material", type=int, default=3)
     b.add_argument("--workers", type=int, default=2, help="runs trained and evaluated at a time")
     b.add_argument("--seed", type=int, default=0, help="the evaluation seed")
+    c = sub.add_parser("similarity", help="plain against similarity BOHB at equal episode budgets")
+    c.add_argument("--out", default="results/reproduction/similarity")
+    c.add_argument("--runs", default="runs/reproduction/similarity", help="root of the searches' run folders")
+    c.add_argument("--seeds", default="0,1,2", help="optimiser seeds, comma-separated")
+    c.add_argument("--budget-episodes", type=int, default=90, help="training episodes per search")
+    c.add_argument("--eval-episodes", type=int, default=1, help="evaluation episodes per powder")
+    c.add_argument("--workers", type=int, default=2, help="searches at a time (one process each)")
     args = parser.parse_args()
-    for name in ("episodes", "episodes_per_material", "workers", "seeds"):
+    for name in ("episodes", "episodes_per_material", "workers", "seeds", "budget_episodes", "eval_episodes"):
         if isinstance(getattr(args, name, None), int) and getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be ≥ 1, not {getattr(args, name)}")
-    {"table1": table1, "grid": grid, "best": best}[args.experiment](args)
+    {"table1": table1, "grid": grid, "best": best, "similarity": similarity}[args.experiment](args)
 
 
 if __name__ == "__main__":
