@@ -18,10 +18,11 @@ from powder_codesign.morphology import ToolDesign
 from powder_codesign.search.base_policy import BasePolicies
 from powder_codesign.search.config import SearchConfig
 from powder_codesign.search.layout import RunLayout
+from powder_codesign.search.objective import evaluate_runs, training_run
 from powder_codesign.search.registry import Registry, TrialRecord
 from powder_codesign.search.run import policy_path
 from powder_codesign.sim.config import Fidelity
-from powder_codesign.train import TrainingRun, evaluate
+from powder_codesign.train import TrainingRun
 from powder_codesign.utils.io import atomic_write_json, read_json
 from powder_codesign.utils.log import Log, stderr_log
 
@@ -69,8 +70,7 @@ def _train_standard(layout: RunLayout, config: SearchConfig, standard: ToolDesig
     base = BasePolicies.read(layout.base) if config.base_policy is not None else None
     runs = []
     for i, seed in enumerate(config.seeds):
-        run = TrainingRun(layout.comparison_policies, standard, seed, fidelity=config.fidelity, task=config.task,
-                          settings=config.learner, checkpoint_every=config.checkpoint_every)
+        run = training_run(config, layout.comparison_policies, standard, seed)
         warm = base.run(base.nearest(standard, config.similarity_weights)[0], i) if base is not None else None
         run.train(budget, warm_start=warm, progress=False, warm_start_buffer=warm is not None)
         runs.append(run)
@@ -86,8 +86,7 @@ def _policies(layout: RunLayout, config: SearchConfig, record: TrialRecord) -> l
 
 def _evaluate(runs: list[TrainingRun], design: ToolDesign, config: SearchConfig, fidelity: str, episodes: int,
               seed: int) -> dict[str, Any]:
-    results = [evaluate(run.controller(), design, fidelity, episodes_per_material=episodes, task=config.task,
-                        seed=seed) for run in runs]
+    results = evaluate_runs(runs, design, config, fidelity, episodes, seed)
     materials = list(results[0].errors)
     return {"key": design.key, "design": design.to_dict(),
             "error_mg": float(np.mean([r.score for r in results])),

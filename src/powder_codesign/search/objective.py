@@ -36,6 +36,7 @@ from powder_codesign.search.registry import Registry, TrialRecord
 from powder_codesign.search.run import policy_path
 from powder_codesign.train import TrainingRun, evaluate
 from powder_codesign.train import checkpoint as ckpt
+from powder_codesign.train.evaluate import EvaluationResult
 from powder_codesign.utils.lock import exclusive
 from powder_codesign.utils.log import Log, quiet, stderr_log  # noqa: F401  (re-exported for older callers)
 
@@ -80,6 +81,19 @@ class Outcome:
     def crashed(cls, error: str, detail: str | None = None, seconds: float = 0.0) -> Outcome:
         """A crash; *error* is one line, *detail* (a traceback) what the log shows."""
         return cls("crashed", error=error, detail=detail, seconds=seconds)
+
+
+def training_run(config: SearchConfig, root: Path, design: ToolDesign, seed: int) -> TrainingRun:
+    """The training run of *design* and *seed* under *root* with the search's fidelity, task and learner."""
+    return TrainingRun(root, design, seed, fidelity=config.fidelity, task=config.task, settings=config.learner,
+                       checkpoint_every=config.checkpoint_every)
+
+
+def evaluate_runs(runs: Sequence[TrainingRun], design: ToolDesign, config: SearchConfig, fidelity: str,
+                  episodes_per_material: int, seed: int) -> list[EvaluationResult]:
+    """Each run's deterministic policy on the search's task in *fidelity*, all on the episodes of *seed*."""
+    return [evaluate(run.controller(), design, fidelity, episodes_per_material=episodes_per_material, task=config.task,
+                     seed=seed) for run in runs]
 
 
 class Objective:
@@ -206,8 +220,7 @@ class Objective:
             self.log(f"[{label}] {record.key} budget {record.budget} crashed: {outcome.detail or outcome.error}")
 
     def training_run(self, root: Path, design: ToolDesign, seed: int) -> TrainingRun:
-        return TrainingRun(root, design, seed, fidelity=self.config.fidelity, task=self.config.task,
-                           settings=self.config.learner, checkpoint_every=self.config.checkpoint_every)
+        return training_run(self.config, root, design, seed)
 
     def _train(self, design: ToolDesign, seed: int, i: int, plan: Plan) -> TrainingRun:
         run = self.training_run(self.policies / plan.lineage, design, seed)
@@ -229,8 +242,7 @@ class Objective:
         scores: dict[str, list[float]] = {}
         per_material: dict[str, dict[str, float]] = {}
         for fidelity in self.fidelities:
-            results = [evaluate(run.controller(), design, fidelity, episodes_per_material=self.config.eval_episodes,
-                                task=self.config.task, seed=self.config.seed) for run in runs]
+            results = evaluate_runs(runs, design, self.config, fidelity, self.config.eval_episodes, self.config.seed)
             scores[fidelity] = [r.score for r in results]
             per_material[fidelity] = {m: float(np.mean([np.mean(r.errors[m]) for r in results]))
                                       for m in results[0].errors}
