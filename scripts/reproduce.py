@@ -1,7 +1,7 @@
 """The paper's experiments at a scale this machine can run (issue 17), one subcommand each, resumable.
 
     .venv/bin/python scripts/reproduce.py grid [--out results/reproduction/grid] [--runs runs/reproduction/grid] \\
-        [--episodes 5] [--seeds 2] [--episodes-per-material 2] [--workers 2] [--seed 0]
+        [--episodes 5] [--seeds 2] [--episodes-per-material 1] [--workers 2] [--seed 0]
 
 ``grid`` — the paper's grid (§IV-B, SPEC §5.1): the 27 designs, each fine-tuned ``--episodes`` low-fidelity
 episodes from the demo's base policy (DroQ trained on the standard tool, with its replay buffer) with
@@ -389,7 +389,7 @@ def main() -> None:
     g.add_argument("--runs", default="runs/reproduction/grid", help="the grid's run folder")
     g.add_argument("--episodes", type=int, default=5, help="fine-tuning episodes per design and seed")
     g.add_argument("--seeds", type=int, default=2, help="learner seeds per design")
-    g.add_argument("--episodes-per-material", type=int, default=2)
+    g.add_argument("--episodes-per-material", type=int, default=1)
     g.add_argument("--workers", type=int, default=2, help="designs trained at a time (one process each)")
     g.add_argument("--seed", type=int, default=0, help="the first learner seed and the evaluation seed")
     g.add_argument("--designs", default=None, help="comma-separated preset names (default: the 27 grid designs)")
