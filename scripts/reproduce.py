@@ -48,8 +48,9 @@ per (variant, optimiser seed) on the demo preset with rungs 3, 9 and 27 episodes
 trains 1, 3 or 9), each in its own run folder ``RUNS/<variant>-seed<k>`` (resumed if it exists), one
 process each and ``--workers`` at a time (each search is the reproducible one-worker search).
 OUT/comparison.json and comparison.md (unique configurations, trials, warm starts and their hit rate,
-episodes, best error per search and their means, the paper's 106 against 136) and OUT/exploration.png
-(unique configurations against episodes spent).
+episodes, best error per search and their means, the paper's 106 against 136), OUT/exploration.png
+(unique configurations against episodes spent) and OUT/report (the first similarity search's report, the
+other searches' exploration curves beside it).
 """
 
 from __future__ import annotations
@@ -211,6 +212,8 @@ def similarity(args: argparse.Namespace) -> None:
     curves = [(f"{r['variant']} seed {r['seed']}", [p for _, p in Registry(r["folder"]).progress()]) for r in rows]
     atomic_write_bytes(out / "exploration.png", unique_configurations(curves))
     atomic_write_text(out / "comparison.md", _similarity_markdown(result))
+    first = next(r for r in rows if r["variant"] == "similarity-bohb")
+    report(first["folder"], out=out / "report", compare=[r["folder"] for r in rows if r is not first], animation=False)
     print(_similarity_markdown(result), end="")
 
 
