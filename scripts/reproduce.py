@@ -343,6 +343,15 @@ def _best_markdown(result: dict[str, Any]) -> str:
         cells += ([f"{bench['standard_mg']:.2f}", f"{bench[f'{name}_mg']:.2f}", f"{bench['change']:+.0%}"]
                   if bench else ["—"] * 3)
         lines.append(f"| **mean, {group}** | " + " | ".join(cells) + " |")
+    lines += ["", "Per seed (the twin's mean error over the powders, mg; the paper put the best seed in "
+              "simulation on its bench):", "",
+              f"| seed | standard, in-distribution | standard, all seven | {name}, in-distribution | "
+              f"{name}, all seven |",
+              "|---|---|---|---|---|"]
+    for i, seed in enumerate(result["seeds"]):
+        cells = [statistics.fmean(r[f"{design}_seed_means_mg"][i] for r in result["rows"] if keep(r))
+                 for design in ("standard", name) for keep in (lambda r: r["in_distribution"], lambda r: True)]
+        lines.append(f"| {seed} | " + " | ".join(f"{c:.2f}" for c in cells) + " |")
     iid, every = result["paper_bench_mg"]["in-distribution"], result["paper_bench_mg"]["all seven"]
     lines += ["", f"The paper's bench: in-distribution standard {iid['standard']} mg, Config 2 {iid['config-2']} mg, "
               f"BOHB's Config B {iid['config-b']} mg; all seven powders standard {every['standard']} mg, Config B "
