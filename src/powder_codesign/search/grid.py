@@ -42,7 +42,7 @@ def run_grid(config: SearchConfig, out: str | Path, designs: Sequence[ToolDesign
     objective = Objective(config, out, registry, kind="grid", seeds=range(config.seed, config.seed + config.grid_seeds),
                           fidelities=grid_fidelities(config), use_similarity=False, log=log)
     records = {d.key: r for d in designs if (r := objective.cached(d, config.grid_episodes)) is not None}
-    todo = [d for d in designs if d.key not in records]
+    todo = list({d.key: d for d in designs if d.key not in records}.values())  # a design named twice runs once
     if todo:
         with open_pool(config.workers, scheduler, out, log) as pool:
             records.update(_train_designs(objective, pool, todo, config.grid_episodes, len(designs) - len(todo),
