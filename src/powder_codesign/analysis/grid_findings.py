@@ -22,7 +22,8 @@ from powder_codesign.sim.config import FIDELITY_NAMES, Fidelity
 SIGNIFICANCE = 0.05
 
 #: The paper's grid (3000 episodes, 3 seeds; SPEC §9): mean error (mg) of two spike configurations per fidelity.
-PAPER_SPIKES_MG = {"full": {"low": 2.81, "high": 4.69}, "manual": {"low": 1.27, "high": 1.54}}
+_LOW, _HIGH = Fidelity.LOW.value, Fidelity.HIGH.value
+PAPER_SPIKES_MG = {"full": {_LOW: 2.81, _HIGH: 4.69}, "manual": {_LOW: 1.27, _HIGH: 1.54}}
 
 
 def spike_configuration(record: TrialRecord) -> str | None:
@@ -136,10 +137,9 @@ def grid_findings(records: Sequence[TrialRecord], fidelities: Sequence[str] = FI
         sizes = [r.design["depth_scale"] * r.design["width_scale"] for r in done]
         rho, p, *_ = rank_correlation(sizes, [means[f][r.key] for r in done])
         size[f] = SizeTrend(rho, p, _by(done, "depth_scale", means[f]), _by(done, "width_scale", means[f]))
-    low, high = Fidelity.LOW.value, Fidelity.HIGH.value
     low_high = None
-    if low in fidelities and high in fidelities:
-        low_high = agreement([means[low][r.key] for r in done], [means[high][r.key] for r in done])
+    if _LOW in fidelities and _HIGH in fidelities:
+        low_high = agreement([means[_LOW][r.key] for r in done], [means[_HIGH][r.key] for r in done])
     best = {f: min(means[f], key=means[f].__getitem__) for f in fidelities if means[f]}
     return GridFindings(len(done), min((len(r.seeds) for r in done), default=0),
                         max((r.budget for r in done), default=0), by_spikes, size, low_high, best)
