@@ -11,7 +11,7 @@ from powder_codesign.analysis.curves import LearningCurve
 from powder_codesign.analysis.kpca import Embedding
 from powder_codesign.analysis.ranking import RankedDesign
 from powder_codesign.analysis.tables import FidelityGap, spike_string
-from powder_codesign.morphology.presets import GRID_SPIKES
+from powder_codesign.morphology.presets import grid_spikes_name
 from powder_codesign.search.registry import ProgressPoint, TrialRecord
 from powder_codesign.viz import style
 
@@ -28,10 +28,7 @@ png = style.png
 
 def spike_label(record: TrialRecord) -> str:
     """``full``, ``none``, ``manual`` for the grid's spike configurations, else the key's spike digits."""
-    for name, levels in GRID_SPIKES.items():
-        if np.allclose(record.tool.spikes, levels):
-            return name
-    return f"s{spike_string(record)}"
+    return grid_spikes_name(record.tool.spikes) or f"s{spike_string(record)}"
 
 
 # ---------------------------------------------------------------------------------------- grid

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from powder_codesign.analysis.agreement import Agreement, agreement, rank_correlation
-from powder_codesign.morphology.presets import GRID_SPIKES
+from powder_codesign.morphology.presets import grid_spikes_name
 from powder_codesign.search.registry import TrialRecord
 from powder_codesign.sim.config import FIDELITY_NAMES, Fidelity
 
@@ -24,14 +24,6 @@ SIGNIFICANCE = 0.05
 #: The paper's grid (3000 episodes, 3 seeds; SPEC §9): mean error (mg) of two spike configurations per fidelity.
 _LOW, _HIGH = Fidelity.LOW.value, Fidelity.HIGH.value
 PAPER_SPIKES_MG = {"full": {_LOW: 2.81, _HIGH: 4.69}, "manual": {_LOW: 1.27, _HIGH: 1.54}}
-
-
-def spike_configuration(record: TrialRecord) -> str | None:
-    """``full``, ``none`` or ``manual``; ``None`` for spikes of no grid configuration."""
-    for name, levels in GRID_SPIKES.items():
-        if np.allclose(record.tool.spikes, levels):
-            return name
-    return None
 
 
 @dataclass(frozen=True)
@@ -130,7 +122,7 @@ def grid_findings(records: Sequence[TrialRecord], fidelities: Sequence[str] = FI
     for f in fidelities:
         groups: dict[str, list[float]] = {}
         for r in done:
-            label = spike_configuration(r)
+            label = grid_spikes_name(r.tool.spikes)
             if label is not None:
                 groups.setdefault(label, []).append(means[f][r.key])
         by_spikes[f] = {label: float(np.mean(v)) for label, v in groups.items()}

@@ -18,6 +18,16 @@ MANUAL = (0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1, 0, 0, 0)
 GRID_SCALES = (0.7, 1.1, 1.5)
 GRID_SPIKES = {"full": FULL, "none": NONE, "manual": MANUAL}
 
+
+def grid_spikes_name(spikes: tuple[float, ...] | list[float]) -> str | None:
+    """``full``, ``none`` or ``manual`` for the grid's spike configurations (within ``numpy.allclose``'s
+    tolerances); ``None`` for any other spikes."""
+    for name, levels in GRID_SPIKES.items():
+        if len(levels) == len(spikes) and all(abs(s - g) <= 1e-8 + 1e-5 * abs(g) for s, g in zip(spikes, levels)):
+            return name
+    return None
+
+
 # Table I of the paper: (depth, width, spikes)
 _TRANSFER = {
     1: (1.1, 1.1, FULL),
