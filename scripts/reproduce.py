@@ -170,10 +170,9 @@ def one_search(runs: str, variant: str, seed: int, budget: int, eval_episodes: i
     folder = Path(runs) / f"{variant}-seed{seed}"
     started = time.monotonic()
     summary = run_search(config, folder, resume=RunLayout(folder).run_file.exists(), log=quiet, best_stl=1)
-    trials = [r for r in Registry(folder) if r.kind == "trial"]
     return {"variant": variant, "seed": seed, "folder": str(folder),
             "unique_configurations": summary["unique_configurations"], "trials": summary["trials"],
-            "warm_starts": summary["warm_starts"], "hit_rate": summary["warm_starts"] / max(1, len(trials)),
+            "warm_starts": summary["warm_starts"], "hit_rate": summary["warm_starts"] / max(1, summary["trials"]),
             "episodes_spent": summary["episodes_spent"],
             "best_error_mg": summary["best"][0]["error_mg"] if summary["best"] else None,
             "best_key": summary["best"][0]["key"] if summary["best"] else None,
@@ -238,6 +237,8 @@ def _similarity_markdown(result: dict[str, Any]) -> str:
 #: The paper's real-bench means (Table I, §IV-D): over the in-distribution powders and over all seven.
 PAPER_BENCH_MG = {"in-distribution": {"standard": 1.93, "config-2": 1.17, "config-b": 0.81},
                   "all seven": {"standard": 4.09, "config-b": 2.23}}
+#: The powders a mean is taken over, by the name of the group (rows of the result as ``best`` builds them).
+POWDER_GROUPS = {"in-distribution": lambda row: row["in_distribution"], "all seven": lambda row: True}
 
 
 def train_and_evaluate(root: str, key: str, seed: int, learner: str, episodes: int, episodes_per_material: int,
@@ -290,8 +291,7 @@ def best(args: argparse.Namespace) -> None:
             row[f"{name}_seed_means_mg"] = [statistics.fmean(v) for v in errors[name][material]]
             row[f"{name}_bench_mg"] = _bench(bench, key, material)
         rows.append(row)
-    summary = {group: _change(rows, designs, keep) for group, keep in
-               (("in-distribution", lambda r: r["in_distribution"]), ("all seven", lambda r: True))}
+    summary = {group: _change(rows, designs, keep) for group, keep in POWDER_GROUPS.items()}
     result = {"experiment": "best", "command": " ".join(["scripts/reproduce.py", *sys.argv[1:]]),
               "budget": f"{args.episodes} low-fidelity episodes × {len(seeds)} seeds per design ({args.learner}), "
                         f"E = {args.episodes_per_material} high-fidelity episodes per powder",
@@ -350,7 +350,7 @@ def _best_markdown(result: dict[str, Any]) -> str:
               "|---|---|---|---|---|"]
     for i, seed in enumerate(result["seeds"]):
         cells = [statistics.fmean(r[f"{design}_seed_means_mg"][i] for r in result["rows"] if keep(r))
-                 for design in ("standard", name) for keep in (lambda r: r["in_distribution"], lambda r: True)]
+                 for design in ("standard", name) for keep in POWDER_GROUPS.values()]
         lines.append(f"| {seed} | " + " | ".join(f"{c:.2f}" for c in cells) + " |")
     iid, every = result["paper_bench_mg"]["in-distribution"], result["paper_bench_mg"]["all seven"]
     lines += ["", f"The paper's bench: in-distribution standard {iid['standard']} mg, Config 2 {iid['config-2']} mg, "
@@ -424,6 +424,8 @@ def main() -> None:
     c.add_argument("--eval-episodes", type=int, default=1, help="evaluation episodes per powder")
     c.add_argument("--workers", type=int, default=2, help="searches at a time (one process each)")
     args = parser.parse_args()
+    if args.experiment == "best" and ToolDesign.preset(args.design).key == ToolDesign().key:
+        parser.error(f"--design: {args.design!r} is the standard tool itself; give a co-designed tool")
     for name in ("episodes", "episodes_per_material", "workers", "seeds", "budget_episodes", "eval_episodes"):
         if isinstance(getattr(args, name, None), int) and getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be ≥ 1, not {getattr(args, name)}")
