@@ -77,7 +77,7 @@ def learner_job(out: str, name: str, settings: dict[str, Any], design: str, seed
     trained = time.monotonic() - start
     result = _evaluate_all(run.controller(), design, episodes_per_material, run.task)
     result.update(folder=str(run.folder), train_seconds=round(trained, 1), trained_episodes=episodes - before,
-                  curve_mg=_training_errors(run.folder))
+                  curve_mg=_training_errors(run.folder), validation_mg=run.validation().history)
     return result
 
 
@@ -231,8 +231,8 @@ def main() -> None:
     path = args.out / "results.json"
     record = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {"jobs": {}, "baselines": {}}
     for name, settings in learners.items():
-        saved = record.setdefault("settings", {}).get(name)
-        if saved is not None and saved != json.loads(json.dumps(asdict(settings))):
+        saved = record.setdefault("settings", {}).get(name)  # settings added since then have their defaults
+        if saved is not None and LearnerSettings.from_dict(saved) != settings:
             raise SystemExit(f"learner {name!r}: its settings differ from those in {path}; use another --out")
         record["settings"][name] = asdict(settings)
     if record.get("episodes", args.episodes) != args.episodes or \

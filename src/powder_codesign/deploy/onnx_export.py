@@ -109,7 +109,7 @@ def export_policy(run: Any, out: str | Path, *, opset: int = MIN_OPSET, check_ob
     import onnxruntime as ort
     import torch
 
-    model = run.load_model()
+    model = run.load_model(best=True)
     model.policy.set_training_mode(False)
     module = _actor_module(model.policy, action_space.low, action_space.high)
     buffer = io.BytesIO()

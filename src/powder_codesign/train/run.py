@@ -4,7 +4,8 @@ resumable to a larger budget and warm-startable from another design's policy (SP
 Folder layout (``<root>/<design key>/seed-<seed>/``): ``checkpoint.json`` (the manifest: hashes, the run's
 state and which folder of ``checkpoints/`` holds the checkpoint; switched in one rename), and in that folder
 ``model.zip`` (networks and optimisers, read weights-only), ``replay_buffer.npz``, ``rng.json`` (every random
-stream, see :mod:`powder_codesign.train.resume`) and ``curve.csv`` (final error of every episode); ``tb/``
+stream, see :mod:`powder_codesign.train.resume`) and ``curve.csv`` (final error of every episode), and with
+``validate_every`` ``validation.csv`` and ``best_policy.pt`` (:mod:`powder_codesign.train.validation`); ``tb/``
 (TensorBoard). A run killed at any moment and resumed has the same episodes as one never killed.
 Checkpoints written before this layout (``model.zip`` and ``replay_buffer.pkl`` beside the manifest) still
 resume, through SB3's unpickling loader.
@@ -34,6 +35,7 @@ from powder_codesign.sim.config import Fidelity
 from powder_codesign.train import checkpoint, resume
 from powder_codesign.train.checkpoint import CheckpointError
 from powder_codesign.train.settings import LearnerSettings
+from powder_codesign.train.validation import Validation
 from powder_codesign.utils.log import stderr_log
 
 #: Episodes between checkpoints unless told (rounded up to a multiple of the environments stepped together).
@@ -47,6 +49,7 @@ class _Progress:
     episodes: int
     budget: int
     errors: list[tuple[int, str, float]] = field(default_factory=list)
+    validation: Validation = field(default_factory=Validation)
     started: float = field(default_factory=time.monotonic)
     #: episodes the run had when this session of training started (for the rate)
     resumed_at: int = -1
@@ -192,9 +195,12 @@ class TrainingRun:
 
         return make_model(self.settings, env, self.seed, self.task.steps, str(self.folder / "tb"))
 
-    def load_model(self, env: Any = None):
+    def load_model(self, env: Any = None, best: bool = False):
         """The checkpointed model (verified against the manifest), its weights read without unpickling
-        (``torch.load(weights_only=True)``); a damaged or mismatched file is a ``CheckpointError``."""
+        (``torch.load(weights_only=True)``); a damaged or mismatched file is a ``CheckpointError``.
+
+        :param best: with the best validated policy's weights (``validate_every``), where the run has one;
+            otherwise (and by default, as for resuming) the latest."""
         if self.state() is None:
             raise CheckpointError(f"{self.folder}: no checkpoint to load")
         model = self._new_model(env if env is not None else self.make_env())
@@ -204,11 +210,20 @@ class TrainingRun:
         except Exception as exc:
             raise CheckpointError(f"{path}: not loadable as this run's {self.settings.algorithm} weights "
                                   f"({type(exc).__name__}: {' '.join(str(exc).split())[:300]})") from None
+        if best:
+            weights = Validation.load(checkpoint.location(self.folder)).best_weights
+            if weights is not None:
+                model.policy.load_state_dict(weights)
         return model
 
+    def validation(self) -> Validation:
+        """The run's validations (none without ``validate_every``) and its best policy's weights."""
+        return Validation.load(checkpoint.location(self.folder)) if self.state() is not None else Validation()
+
     def controller(self) -> Callable[[np.ndarray], np.ndarray]:
-        """The deterministic policy as an observation → action function."""
-        model = self.load_model()
+        """The deterministic policy as an observation → action function: the best validated one where the run
+        validates (``validate_every``), else the latest."""
+        model = self.load_model(best=True)
         return lambda obs: model.predict(obs, deterministic=True)[0]
 
     # ------------------------------------------------------------------------------ training
@@ -232,6 +247,8 @@ class TrainingRun:
         writer.writerow(["episode", "material", "error_mg"])
         writer.writerows(progress.errors)
         (files / "curve.csv").write_text(text.getvalue(), encoding="utf-8")
+        progress.validation.save(files)
+        best = progress.validation.best
         state = {
             "design": self.design.to_dict(), "key": self.design.key, "seed": self.seed, "fidelity": self.fidelity.value,
             "episodes": progress.episodes, "transitions": int(model.replay_buffer.size() * model.replay_buffer.n_envs),
@@ -240,6 +257,9 @@ class TrainingRun:
             "checkpoint_every": self.checkpoint_every,
             "sb3": resume.counters(model),
         }
+        if best is not None:
+            state["validation"] = {"validations": len(progress.validation.history), "best_episode": best[0],
+                                   "best_mg": best[1]}
         checkpoint.commit(self.folder, files, state)
 
     def _read_curve(self) -> list[tuple[int, str, float]]:
@@ -308,6 +328,16 @@ class TrainingRun:
 
         add_demonstrations(model, self.make_env, episodes, self.settings.demonstration_noise, self.seed, record)
 
+    def _validate(self, model: Any, done: _Progress, label: str, show: bool) -> None:
+        """Score the deterministic policy on the validation episodes (``validate_every``)."""
+        score = done.validation.validate(model, done.episodes, self.design, self.fidelity, self.task,
+                                         self.settings.validation_episodes)
+        model.logger.record("weighing/validation_mg", score)
+        if show:
+            best_episodes, best_mg = done.validation.best  # type: ignore[misc]
+            stderr_log(f"[{label}] episode {done.episodes}: validation L {score:.2f} mg (best {best_mg:.2f} mg, "
+                       f"episode {best_episodes})")
+
     def train(self, budget_episodes: int, warm_start: TrainingRun | None = None, progress: bool = True,
               on_episode: Callable[[int, float], None] | None = None, callbacks: Any = None,
               warm_start_buffer: bool = False) -> dict[str, Any]:
@@ -361,13 +391,14 @@ class TrainingRun:
         env = self.make_training_env()
         if state is not None:
             model = self._resume_model(env, state)
-            done = _Progress(int(state["episodes"]), budget_episodes, self._read_curve())
+            done = _Progress(int(state["episodes"]), budget_episodes, self._read_curve(),
+                             Validation.load(checkpoint.location(self.folder)))
             source = state.get("warm_start")
         else:
             model = self._new_model(env)
             source = None
             if warm_start is not None:
-                donor = warm_start.load_model()
+                donor = warm_start.load_model(best=True)
                 model.policy.load_state_dict(donor.policy.state_dict())
                 source = str(warm_start.folder)
                 if warm_start_buffer:
@@ -378,12 +409,17 @@ class TrainingRun:
         label = f"{self.design.key} seed {self.seed}"
         theirs = _DeferredStop(extra)
         callback = CallbackList([_callback(done, label, progress, on_episode, self.settings.torch_threads), theirs])
+        every = self.settings.validate_every
         try:
             while done.episodes < budget_episodes:
                 chunk = min(self.checkpoint_every - done.episodes % self.checkpoint_every,
                             budget_episodes - done.episodes)
+                if every:
+                    chunk = min(chunk, every - done.episodes % every)
                 model.learn(total_timesteps=chunk * self.task.steps, callback=callback,
                             reset_num_timesteps=False, tb_log_name=self.settings.algorithm, progress_bar=False)
+                if every and done.episodes % every == 0:
+                    self._validate(model, done, label, progress)
                 self._save(model, done, budget_episodes, source)
                 if theirs.stop_requested:
                     break

@@ -53,6 +53,11 @@ class LearnerSettings:
         ``SubprocVecEnv``; a run is reproducible for a given count, but runs with different counts differ).
         The checkpoint interval and the budget must be multiples of it.
     :param torch_threads: PyTorch CPU threads (1: reproducible and, at these sizes, fastest).
+    :param validate_every: episodes between validations of the deterministic policy on held-out episodes of
+        the training fidelity (:mod:`~powder_codesign.train.validation`; 0: none). The run then keeps the best
+        validated policy, and its controller, export and warm starts use that one; training is unchanged.
+        A multiple of ``n_envs``.
+    :param validation_episodes: validation episodes per material (the same episodes at every validation).
     """
 
     algorithm: str = "sac"
@@ -74,6 +79,8 @@ class LearnerSettings:
     demonstration_noise: float = 0.2
     n_envs: int = 1
     torch_threads: int = 1
+    validate_every: int = 0
+    validation_episodes: int = 2
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
@@ -83,9 +90,11 @@ class LearnerSettings:
             raise InputError(f"net_arch: {self.net_arch!r} must be positive integer layer widths, e.g. (256, 256)")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
         for name in ("batch_size", "gradient_steps", "torch_threads", "learning_starts_episodes", "n_quantiles",
-                     "top_quantiles_to_drop", "n_critics", "n_envs", "demonstration_episodes"):
+                     "top_quantiles_to_drop", "n_critics", "n_envs", "demonstration_episodes", "validate_every",
+                     "validation_episodes"):
             value = getattr(self, name)
-            low = 0 if name in ("learning_starts_episodes", "top_quantiles_to_drop", "demonstration_episodes") else 1
+            low = 0 if name in ("learning_starts_episodes", "top_quantiles_to_drop", "demonstration_episodes",
+                                "validate_every") else 1
             if not (_is_int(value) and value >= low):
                 raise InputError(f"{name}: {value!r} must be an integer ≥ {low}")
         if self.top_quantiles_to_drop >= self.n_quantiles:
@@ -98,6 +107,8 @@ class LearnerSettings:
         if self.demonstration_episodes % self.n_envs:
             raise InputError(f"demonstration_episodes: {self.demonstration_episodes} must be a multiple of n_envs "
                              f"({self.n_envs})")
+        if self.validate_every % self.n_envs:
+            raise InputError(f"validate_every: {self.validate_every} must be a multiple of n_envs ({self.n_envs})")
         if not (_is_number(self.demonstration_noise) and 0.0 <= self.demonstration_noise < math.inf):
             raise InputError(f"demonstration_noise: {self.demonstration_noise!r} must be a finite number ≥ 0")
         if not (_is_number(self.critic_dropout) and 0.0 <= self.critic_dropout < 1.0):
