@@ -121,6 +121,17 @@ def _mean_curve(curves_mg: list[list[float]], episodes: int, window: int = 20
     return np.arange(window, window + n), stack.mean(axis=0), stack.std(axis=0)
 
 
+def _mean_validation(jobs: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The validations (deterministic policy, held-out episodes) at the episodes every seed of *jobs* has:
+    (episodes, mean L over seeds, sd over seeds); empty for a learner that does not validate."""
+    histories = [dict(j.get("validation_mg") or []) for j in jobs]
+    shared = sorted(set.intersection(*(set(h) for h in histories))) if histories else []
+    if not shared:
+        return np.array([]), np.array([]), np.array([])
+    stack = np.array([[h[e] for e in shared] for h in histories])
+    return np.array(shared), stack.mean(axis=0), stack.std(axis=0)
+
+
 def _curve_file(folder: Path) -> Path:
     from powder_codesign.train import checkpoint
 
@@ -137,7 +148,8 @@ def _unfinished(runs: Path, name: str, design: str) -> list[Path]:
 
 def plot(record: dict[str, Any], path: Path, runs: Path) -> Path:
     """Per design: the training error (20-episode running mean, mean ± sd over seeds) against episodes and
-    against training wall time, the evaluated L (low fidelity) per seed, and the baselines' L; a learner
+    against training wall time, the validations of a learner that validates (mean ± sd over seeds), the
+    evaluated L (low fidelity) per seed, and the baselines' L; a learner
     with no evaluated run yet is drawn from its unfinished runs' curves (*runs*: ``OUT/runs``, dashed)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -167,6 +179,11 @@ def plot(record: dict[str, Any], path: Path, runs: Path) -> Path:
                 evaluated = [j["low"]["score_mg"] for j in jobs]
                 at = record["episodes"] if col == 0 else record["episodes"] * seconds / 60
                 ax.plot([at] * len(evaluated), evaluated, "o", color=f"C{k}", ms=4, mfc="none")
+                vx, vmean, vsd = _mean_validation(jobs)
+                if len(vx):
+                    vxs = vx if col == 0 else vx * seconds / 60
+                    ax.errorbar(vxs, vmean, yerr=vsd, color=f"C{k}", ls=":", lw=1, marker="s", ms=3, capsize=2,
+                                label=f"{name} (validation L, deterministic)")
             for label, style in (("baseline", ":"), ("tuned baseline", "--")):
                 entry = record["baselines"].get(f"{label}/{design}")
                 if entry is not None:

@@ -76,3 +76,15 @@ def test_train_takes_a_learner_config_file_and_pairs_over_it(tmp_path):
     config.write_text("algorithm: ppo\n")
     proc = run("train", "--learner-config", str(config))
     assert proc.returncode == 2 and "algorithm: 'ppo' is not known; allowed are sac, tqc, crossq" in proc.stderr
+
+
+def test_a_validated_run_says_which_policy_is_its_own(tmp_path):
+    env = dict(os.environ, POWDER_CODESIGN_CACHE=str(tmp_path / "cache"))
+    common = ["--materials", "salt", "--target-mg", "2", "--load-mg", "6,8"]
+    learner = ["--learner", "net_arch=16,16", "--learner", "validate_every=1", "--learner", "validation_episodes=1"]
+    proc = run("train", "--preset", "standard", "--episodes", "2", "--out", str(tmp_path / "runs"), *common,
+               *learner, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "2 episodes, 20 transitions" in proc.stdout and "its policy: the best validated, episode " in proc.stdout
+    proc = run("train", "--learner", "validate_every=-5")
+    assert proc.returncode == 2 and "validate_every: -5 must be an integer ≥ 0" in proc.stderr

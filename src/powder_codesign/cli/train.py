@@ -155,7 +155,14 @@ def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, w
                           warm_start_buffer=warm_start_buffer)
     state["folder"] = str(run.folder)
     emit(state, as_json, lambda s: f"{s['key']} seed {s['seed']}: {s['episodes']} episodes, "
-                                   f"{s['transitions']} transitions in {s['folder']}")
+                                   f"{s['transitions']} transitions in {s['folder']}" + _best_note(s))
+
+
+def _best_note(state: dict[str, Any]) -> str:
+    """Where a run validates: which policy is its own (the best validated)."""
+    best = state.get("validation")
+    return "" if best is None else (f" (its policy: the best validated, episode {best['best_episode']}, "
+                                    f"validation L {best['best_mg']:.2f} mg)")
 
 
 GAINS_EXAMPLE = "hold_fraction=0.4,ease=2,overshoot=0.3"
@@ -220,7 +227,8 @@ def evaluate_command(run_folder, baseline, gains, preset, depth, width, spikes, 
             raise click.UsageError("--run evaluates the run's own design; --preset/--depth/--width/--spikes "
                                    "apply to --baseline only")
         run = TrainingRun.from_folder(run_folder, "--run")
-        design, controller, label, base_task = run.design, run.controller(), str(run_folder), run.task
+        design, controller, base_task = run.design, run.controller(), run.task
+        label = str(run_folder) + _best_note(run.state() or {})
     else:
         design, controller, tuning = resolve_design(preset, depth, width, spikes), ScriptedController(), None
         if gains is not None:

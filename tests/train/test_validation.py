@@ -1,0 +1,72 @@
+"""Validation during training (``validate_every``): it leaves training unchanged, keeps the best policy, and
+resumes to the validations a run never killed would have had."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from powder_codesign.env.task import TaskConfig
+from powder_codesign.train import LearnerSettings, TrainingRun, evaluate
+from powder_codesign.train.validation import VALIDATION_SEED
+
+SMALL = TaskConfig(load_mg=(6.0, 8.0), target_mg=2.0, materials=("salt", "sand"))
+TINY = {"net_arch": (32, 32), "batch_size": 32, "learning_starts_episodes": 1}
+VALIDATED = LearnerSettings(validate_every=2, validation_episodes=1, **TINY)
+
+
+@pytest.fixture(autouse=True)
+def _bed_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("POWDER_CODESIGN_CACHE", str(tmp_path / "cache"))
+
+
+def _weights(model) -> np.ndarray:
+    return np.concatenate([p.detach().numpy().ravel() for p in model.policy.parameters()])
+
+
+def _curve(run: TrainingRun) -> list[tuple[int, str, float]]:
+    return run._read_curve()
+
+
+def test_a_validated_run_trains_as_one_that_is_not_and_its_controller_is_the_best_policy(tmp_path):
+    plain = TrainingRun(tmp_path / "plain", "standard", seed=2, task=SMALL, settings=LearnerSettings(**TINY))
+    plain.train(6, progress=False)
+    run = TrainingRun(tmp_path / "validated", "standard", seed=2, task=SMALL, settings=VALIDATED)
+    state = run.train(6, progress=False)
+    assert _curve(run) == _curve(plain)
+    assert np.array_equal(_weights(run.load_model()), _weights(plain.load_model()))
+    history = run.validation().history
+    assert [episodes for episodes, _ in history] == [2, 4, 6]
+    best_episode, best_mg = min(history, key=lambda point: point[1])
+    assert state["validation"] == {"validations": 3, "best_episode": best_episode, "best_mg": best_mg}
+    again = evaluate(run.controller(), "standard", "low", episodes_per_material=1, task=SMALL, seed=VALIDATION_SEED)
+    assert again.score == pytest.approx(best_mg)
+    best = run.load_model(best=True)
+    assert np.array_equal(_weights(best), _weights(run.load_model())) == (best_episode == 6)
+
+
+def test_a_resumed_validated_run_has_the_validations_of_one_never_killed(tmp_path):
+    whole = TrainingRun(tmp_path / "whole", "standard", seed=4, task=SMALL, settings=VALIDATED, checkpoint_every=4)
+    whole.train(4, progress=False)
+    parts = TrainingRun(tmp_path / "parts", "standard", seed=4, task=SMALL, settings=VALIDATED, checkpoint_every=4)
+    parts.train(2, progress=False)
+    TrainingRun.from_folder(parts.folder).train(4, progress=False)
+    assert parts.validation().history == whole.validation().history
+    assert np.array_equal(_weights(parts.load_model(best=True)), _weights(whole.load_model(best=True)))
+
+
+def test_a_run_without_validation_has_none_and_its_controller_is_the_latest_policy(tmp_path):
+    run = TrainingRun(tmp_path, "standard", seed=1, task=SMALL, settings=LearnerSettings(**TINY))
+    state = run.train(2, progress=False)
+    assert "validation" not in state and run.validation().history == []
+    assert np.array_equal(_weights(run.load_model(best=True)), _weights(run.load_model()))
+
+
+@pytest.mark.parametrize(("fields", "message"), [
+    ({"validate_every": -1}, "validate_every: -1 must be an integer ≥ 0"),
+    ({"validation_episodes": 0}, "validation_episodes: 0 must be an integer ≥ 1"),
+    ({"validate_every": 3, "n_envs": 2}, r"validate_every: 3 must be a multiple of n_envs \(2\)"),
+])
+def test_bad_validation_settings_name_the_field(fields, message):
+    with pytest.raises(ValueError, match=message):
+        LearnerSettings(**fields)
