@@ -20,11 +20,10 @@ from powder_codesign.train import TrainingRun
 PITCH_ACTIONS = (-1.0, -0.5, 0.0, 0.25, 0.5, 0.75, 1.0)
 
 
-def start_state_values(folder: str) -> tuple[np.ndarray, list[float]]:
+def start_state_values(run: TrainingRun) -> tuple[np.ndarray, list[float]]:
     """(the policy's deterministic action at s0, Q(s0, (pitch, 1)) for each of PITCH_ACTIONS)."""
     import torch
 
-    run = TrainingRun.from_folder(folder)
     model = run.load_model()
     model.policy.set_training_mode(False)
     target = run.task.target_mg[0] / run.task.target_scale  # type: ignore[index]
@@ -46,7 +45,7 @@ def main() -> None:
     print("|---" * (4 + len(PITCH_ACTIONS)) + "|")
     for folder in args.runs:
         run = TrainingRun.from_folder(folder)
-        action, values = start_state_values(folder)
+        action, values = start_state_values(run)
         print(f"| {folder} | {run.settings.gamma:g} | {run.episodes} | {action[0]:+.2f} | " +
               " | ".join(f"{v:.3f}" for v in values) + " |")
 

@@ -13,6 +13,7 @@ from powder_codesign.sim.library import MaterialLibrary, user_path
 from powder_codesign.sim.materials import Material, ParticleParams
 from powder_codesign.train import LearnerSettings, TrainingRun, evaluate
 from powder_codesign.train.learners import DroQCritic
+from tests.train.conftest import policy_weights
 
 SMALL = TaskConfig(load_mg=(6.0, 8.0), target_mg=2.0, materials=("salt",))
 TINY = {"net_arch": (32, 32), "batch_size": 32, "learning_starts_episodes": 1}
@@ -21,15 +22,6 @@ LEARNERS = {
     "crossq": LearnerSettings(algorithm="crossq", **TINY),
     "droq": LearnerSettings(critic_dropout=0.01, critic_layer_norm=True, gradient_steps=2, **TINY),
 }
-
-
-@pytest.fixture(autouse=True)
-def _bed_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("POWDER_CODESIGN_CACHE", str(tmp_path / "cache"))
-
-
-def _weights(model) -> np.ndarray:
-    return np.concatenate([p.detach().numpy().ravel() for p in model.policy.parameters()])
 
 
 @pytest.mark.parametrize("name", list(LEARNERS))
@@ -41,7 +33,7 @@ def test_each_learner_resumes_to_the_run_it_would_have_been(tmp_path, name):
     parts.train(2, progress=False)
     state = TrainingRun.from_folder(parts.folder).train(4, progress=False)
     assert state["settings"]["algorithm"] == settings.algorithm and state["transitions"] == 40
-    assert np.array_equal(_weights(whole.load_model()), _weights(parts.load_model()))
+    assert np.array_equal(policy_weights(whole.load_model()), policy_weights(parts.load_model()))
 
 
 def test_the_algorithms_build_their_own_critics(tmp_path):
@@ -66,11 +58,11 @@ def test_two_environments_in_subprocesses_are_reproducible_and_resume(tmp_path):
     parts = TrainingRun(tmp_path / "parts", "standard", seed=5, task=SMALL, settings=settings, checkpoint_every=2)
     parts.train(2, progress=False)
     TrainingRun.from_folder(parts.folder).train(4, progress=False)
-    assert np.array_equal(_weights(whole.load_model()), _weights(parts.load_model()))
+    assert np.array_equal(policy_weights(whole.load_model()), policy_weights(parts.load_model()))
     assert whole._read_curve() == parts._read_curve()
     one = TrainingRun(tmp_path / "one", "standard", seed=5, task=SMALL, settings=LearnerSettings(**TINY))
     one.train(4, progress=False)
-    assert not np.array_equal(_weights(one.load_model()), _weights(whole.load_model()))  # another run
+    assert not np.array_equal(policy_weights(one.load_model()), policy_weights(whole.load_model()))  # another run
 
 
 def test_budgets_and_checkpoints_must_be_multiples_of_the_environments(tmp_path):
@@ -162,7 +154,7 @@ def test_demonstrations_fill_the_buffer_count_as_episodes_and_resume(tmp_path):
     parts = TrainingRun(tmp_path / "parts", "standard", seed=4, task=SMALL, settings=settings, checkpoint_every=3)
     parts.train(3, progress=False)
     TrainingRun.from_folder(parts.folder).train(4, progress=False)
-    assert np.array_equal(_weights(whole.load_model()), _weights(parts.load_model()))
+    assert np.array_equal(policy_weights(whole.load_model()), policy_weights(parts.load_model()))
     with pytest.raises(ValueError, match=r"budget_episodes: 1 is below demonstration_episodes \(2\)"):
         TrainingRun(tmp_path / "short", "standard", task=SMALL, settings=settings).train(1, progress=False)
     with pytest.raises(ValueError, match=r"demonstration_episodes: 3 must be a multiple of n_envs \(2\)"):

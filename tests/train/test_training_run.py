@@ -15,26 +15,18 @@ from powder_codesign.train import (
     evaluate,
     resume,
 )
+from tests.train.conftest import policy_weights
 
 SMALL = {"load_mg": (6.0, 8.0), "target_mg": 2.0, "materials": ["salt"]}
 TINY_NET = LearnerSettings(net_arch=(32, 32), batch_size=32, learning_starts_episodes=1)
-
-
-@pytest.fixture(autouse=True)
-def _bed_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("POWDER_CODESIGN_CACHE", str(tmp_path / "cache"))
-
-
-def _weights(model) -> np.ndarray:
-    return np.concatenate([p.detach().numpy().ravel() for p in model.policy.parameters()])
 
 
 def test_resume_to_a_larger_budget_continues_the_same_run(tmp_path):
     run = TrainingRun(tmp_path, "standard", seed=1, env_kwargs=SMALL, settings=TINY_NET, checkpoint_every=2)
     state = run.train(3, progress=False)
     assert (state["episodes"], state["transitions"], state["timesteps"]) == (3, 30, 30)
-    after_3 = _weights(run.load_model())
-    fresh = _weights(TrainingRun(tmp_path / "other", "standard", seed=2, env_kwargs=SMALL,
+    after_3 = policy_weights(run.load_model())
+    fresh = policy_weights(TrainingRun(tmp_path / "other", "standard", seed=2, env_kwargs=SMALL,
                                  settings=TINY_NET)._new_model(run.make_env()))
     resumed = TrainingRun(tmp_path, "standard", seed=1, env_kwargs=SMALL, settings=TINY_NET, checkpoint_every=2)
     assert resumed.train(3, progress=False)["episodes"] == 3  # already there: nothing to do
@@ -43,7 +35,7 @@ def test_resume_to_a_larger_budget_continues_the_same_run(tmp_path):
     model = resumed.load_model()
     resume.load_buffer(model.replay_buffer, checkpoint.file(resumed.folder, "replay_buffer.npz"))
     assert model.replay_buffer.size() == 90
-    after_9 = _weights(model)
+    after_9 = policy_weights(model)
     # six more episodes of small gradient steps moved the networks a little; a new network is far away
     assert 0 < np.linalg.norm(after_9 - after_3) < 0.2 * np.linalg.norm(fresh - after_3)
     with pytest.raises(ValueError, match="budget_episodes"):
@@ -57,7 +49,7 @@ def test_warm_start_copies_the_networks_and_starts_a_fresh_buffer(tmp_path):
     run = TrainingRun(tmp_path, "config-2", seed=0, env_kwargs=SMALL, settings=no_updates)
     state = run.train(1, warm_start=donor, progress=False)
     assert state["warm_start"] == str(donor.folder) and state["transitions"] == 10
-    assert np.array_equal(_weights(run.load_model()), _weights(donor.load_model()))
+    assert np.array_equal(policy_weights(run.load_model()), policy_weights(donor.load_model()))
 
 
 def test_a_corrupt_or_partial_checkpoint_is_detected(tmp_path):

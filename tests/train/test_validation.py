@@ -9,23 +9,11 @@ import pytest
 from powder_codesign.env.task import TaskConfig
 from powder_codesign.train import LearnerSettings, TrainingRun, evaluate
 from powder_codesign.train.validation import VALIDATION_SEED
+from tests.train.conftest import policy_weights
 
 SMALL = TaskConfig(load_mg=(6.0, 8.0), target_mg=2.0, materials=("salt", "sand"))
 TINY = {"net_arch": (32, 32), "batch_size": 32, "learning_starts_episodes": 1}
 VALIDATED = LearnerSettings(validate_every=2, validation_episodes=1, **TINY)
-
-
-@pytest.fixture(autouse=True)
-def _bed_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("POWDER_CODESIGN_CACHE", str(tmp_path / "cache"))
-
-
-def _weights(model) -> np.ndarray:
-    return np.concatenate([p.detach().numpy().ravel() for p in model.policy.parameters()])
-
-
-def _curve(run: TrainingRun) -> list[tuple[int, str, float]]:
-    return run._read_curve()
 
 
 def test_a_validated_run_trains_as_one_that_is_not_and_its_controller_is_the_best_policy(tmp_path):
@@ -33,8 +21,8 @@ def test_a_validated_run_trains_as_one_that_is_not_and_its_controller_is_the_bes
     plain.train(6, progress=False)
     run = TrainingRun(tmp_path / "validated", "standard", seed=2, task=SMALL, settings=VALIDATED)
     state = run.train(6, progress=False)
-    assert _curve(run) == _curve(plain)
-    assert np.array_equal(_weights(run.load_model()), _weights(plain.load_model()))
+    assert run._read_curve() == plain._read_curve()
+    assert np.array_equal(policy_weights(run.load_model()), policy_weights(plain.load_model()))
     history = run.validation().history
     assert [episodes for episodes, _ in history] == [2, 4, 6]
     best_episode, best_mg = min(history, key=lambda point: point[1])
@@ -42,7 +30,7 @@ def test_a_validated_run_trains_as_one_that_is_not_and_its_controller_is_the_bes
     again = evaluate(run.controller(), "standard", "low", episodes_per_material=1, task=SMALL, seed=VALIDATION_SEED)
     assert again.score == pytest.approx(best_mg)
     best = run.load_model(best=True)
-    assert np.array_equal(_weights(best), _weights(run.load_model())) == (best_episode == 6)
+    assert np.array_equal(policy_weights(best), policy_weights(run.load_model())) == (best_episode == 6)
 
 
 def test_a_resumed_validated_run_has_the_validations_of_one_never_killed(tmp_path):
@@ -52,14 +40,14 @@ def test_a_resumed_validated_run_has_the_validations_of_one_never_killed(tmp_pat
     parts.train(2, progress=False)
     TrainingRun.from_folder(parts.folder).train(4, progress=False)
     assert parts.validation().history == whole.validation().history
-    assert np.array_equal(_weights(parts.load_model(best=True)), _weights(whole.load_model(best=True)))
+    assert np.array_equal(policy_weights(parts.load_model(best=True)), policy_weights(whole.load_model(best=True)))
 
 
 def test_a_run_without_validation_has_none_and_its_controller_is_the_latest_policy(tmp_path):
     run = TrainingRun(tmp_path, "standard", seed=1, task=SMALL, settings=LearnerSettings(**TINY))
     state = run.train(2, progress=False)
     assert "validation" not in state and run.validation().history == []
-    assert np.array_equal(_weights(run.load_model(best=True)), _weights(run.load_model()))
+    assert np.array_equal(policy_weights(run.load_model(best=True)), policy_weights(run.load_model()))
 
 
 @pytest.mark.parametrize(("fields", "message"), [
