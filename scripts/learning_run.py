@@ -11,7 +11,8 @@ in-distribution powder, evaluation seed 12345) in both fidelities. The baseline 
 episodes, with its default gains and with the gains ``powder-codesign tune-baseline`` found per design
 (``--gains FOLDER`` of ``<design key>.json``). Jobs run ``--workers`` at a time, one process and one thread
 each. ``OUT/results.json`` is rewritten (atomically) after every job, so an interrupted experiment keeps what
-it measured and a rerun goes on where it stopped; ``OUT/curves.png`` and ``OUT/table.md`` are redrawn from it.
+it measured and a rerun goes on where it stopped; ``OUT/curves.png`` and ``OUT/table.md`` (the evaluations,
+then the training error and validation L averaged over five spans of the budget) are redrawn from it.
 Hours of compute: not part of CI. The results quoted in docs/train.md are kept in ``results/learning/``.
 """
 
@@ -23,6 +24,7 @@ import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict
+from itertools import pairwise
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -225,6 +227,34 @@ def table(record: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def window_table(record: dict[str, Any], windows: int = 5) -> str:
+    """Markdown: per design and learner, the training error and the validation L averaged over each of
+    *windows* equal spans of the budget (mean ± sd over seeds), to tell whether the curves have flattened."""
+    edges = np.linspace(0, record["episodes"], windows + 1).astype(int)
+    spans = list(pairwise(int(e) for e in edges))
+    lines = ["| design | learner | seeds | mean over episodes | " +
+             " | ".join(f"{a + 1}–{b}" for a, b in spans) + " |", "|---" * (4 + windows) + "|"]
+    for design in record["designs"]:
+        for name in record["learners"]:
+            jobs = [j for key, j in sorted(record["jobs"].items()) if key.startswith(f"{name}/{design}/")]
+            if not jobs:
+                continue
+            curves = [np.asarray(j.get("curve_mg") or _training_errors(Path(j["folder"])), dtype=float) for j in jobs]
+            validations = [np.asarray(j.get("validation_mg") or np.empty((0, 2)), dtype=float) for j in jobs]
+            rows = (("training error (mg)", [[c[a:b] for c in curves] for a, b in spans]),
+                    ("validation L (mg)", [[v[(v[:, 0] > a) & (v[:, 0] <= b), 1] for v in validations if len(v)]
+                                           for a, b in spans]))
+            for label, per_span in rows:
+                cells = []
+                for values in per_span:
+                    means = [float(np.mean(v)) for v in values if len(v)]
+                    spread = f" ± {np.std(means):.2f}" if len(means) > 1 else ""
+                    cells.append(f"{np.mean(means):.2f}{spread}" if means else "–")
+                if any(c != "–" for c in cells):
+                    lines.append(f"| {design} | {name} | {len(jobs)} | {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 # ------------------------------------------------------------------------------ the experiment
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -266,7 +296,7 @@ def main() -> None:
     def save() -> None:
         atomic_write_json(path, record)
         plot(record, args.out / "curves.png", args.runs or args.out / "runs")
-        atomic_write_text(args.out / "table.md", table(record))
+        atomic_write_text(args.out / "table.md", table(record) + "\n" + window_table(record))
 
     if args.report_only:
         save()
