@@ -108,6 +108,16 @@ def _training_errors(folder: Path) -> list[float]:
     return [float(e) for e in read_curve_csv(_curve_file(folder))[1]]
 
 
+def _jobs(record: dict[str, Any], name: str, design: str) -> list[dict[str, Any]]:
+    """The evaluated jobs of learner *name* on *design*, in seed order."""
+    return [j for key, j in sorted(record["jobs"].items()) if key.startswith(f"{name}/{design}/")]
+
+
+def _job_curve(job: dict[str, Any]) -> list[float]:
+    """A job's training errors: saved with it, or (older records) read from its run folder."""
+    return job["curve_mg"] if "curve_mg" in job else _training_errors(Path(job["folder"]))
+
+
 def _mean_curve(curves_mg: list[list[float]], episodes: int, window: int = 20
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The seeds' running means of the training error (x, mean over seeds, sd over seeds)."""
@@ -166,8 +176,8 @@ def plot(record: dict[str, Any], path: Path, runs: Path) -> Path:
         for col, against in enumerate(("episodes", "wall time (min, one core)")):
             ax = axes[row, col]
             for k, name in enumerate(record["learners"]):
-                jobs = [j for key, j in record["jobs"].items() if key.startswith(f"{name}/{design}/")]
-                curves = [j["curve_mg"] if "curve_mg" in j else _training_errors(Path(j["folder"])) for j in jobs] \
+                jobs = _jobs(record, name, design)
+                curves = [_job_curve(j) for j in jobs] \
                     or [_training_errors(f) for f in _unfinished(runs, name, design)]
                 x, mean, sd = _mean_curve(curves, record["episodes"])
                 if not len(x) or (col == 1 and not jobs):
@@ -210,7 +220,7 @@ def table(record: dict[str, Any]) -> str:
         rows = [(label, [entry]) for label in ("baseline", "tuned baseline")
                 if (entry := record["baselines"].get(f"{label}/{design}")) is not None]
         for name in record["learners"]:
-            jobs = [j for key, j in sorted(record["jobs"].items()) if key.startswith(f"{name}/{design}/")]
+            jobs = _jobs(record, name, design)
             if jobs:
                 rows.append((f"{name}, {record['episodes']} episodes", jobs))
         for fidelity in FIDELITY_NAMES:
@@ -230,16 +240,15 @@ def table(record: dict[str, Any]) -> str:
 def window_table(record: dict[str, Any], windows: int = 5) -> str:
     """Markdown: per design and learner, the training error and the validation L averaged over each of
     *windows* equal spans of the budget (mean ± sd over seeds), to tell whether the curves have flattened."""
-    edges = np.linspace(0, record["episodes"], windows + 1).astype(int)
-    spans = list(pairwise(int(e) for e in edges))
+    spans = list(pairwise(np.linspace(0, record["episodes"], windows + 1).astype(int).tolist()))
     lines = ["| design | learner | seeds | mean over episodes | " +
              " | ".join(f"{a + 1}–{b}" for a, b in spans) + " |", "|---" * (4 + windows) + "|"]
     for design in record["designs"]:
         for name in record["learners"]:
-            jobs = [j for key, j in sorted(record["jobs"].items()) if key.startswith(f"{name}/{design}/")]
+            jobs = _jobs(record, name, design)
             if not jobs:
                 continue
-            curves = [np.asarray(j.get("curve_mg") or _training_errors(Path(j["folder"])), dtype=float) for j in jobs]
+            curves = [np.asarray(_job_curve(j), dtype=float) for j in jobs]
             validations = [np.asarray(j.get("validation_mg") or np.empty((0, 2)), dtype=float) for j in jobs]
             rows = (("training error (mg)", [[c[a:b] for c in curves] for a, b in spans]),
                     ("validation L (mg)", [[v[(v[:, 0] > a) & (v[:, 0] <= b), 1] for v in validations if len(v)]
