@@ -237,12 +237,27 @@ def table(record: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _seed_spread(values: list[float]) -> str:
+    """A table cell: the mean of one value per seed, ± their sd when there are several; "–" for none."""
+    if not values:
+        return "–"
+    return f"{np.mean(values):.2f}" + (f" ± {np.std(values):.2f}" if len(values) > 1 else "")
+
+
+def _slope_per_100(points: np.ndarray) -> float:
+    """The least-squares slope of (episode, mg) *points*, in mg per 100 episodes."""
+    return 100.0 * float(np.polyfit(points[:, 0], points[:, 1], 1)[0])
+
+
 def window_table(record: dict[str, Any], windows: int = 5) -> str:
     """Markdown: per design and learner, the training error and the validation L averaged over each of
-    *windows* equal spans of the budget (mean ± sd over seeds), to tell whether the curves have flattened."""
+    *windows* equal spans of the budget, and the slope of a straight line fitted to the second half of the
+    budget (mean ± sd over seeds), to tell whether the curves have flattened."""
     spans = list(pairwise(np.linspace(0, record["episodes"], windows + 1).astype(int).tolist()))
+    half = record["episodes"] // 2
     lines = ["| design | learner | seeds | mean over episodes | " +
-             " | ".join(f"{a + 1}–{b}" for a, b in spans) + " |", "|---" * (4 + windows) + "|"]
+             " | ".join(f"{a + 1}–{b}" for a, b in spans) +
+             f" | slope over {half + 1}–{record['episodes']} (mg per 100 episodes) |", "|---" * (5 + windows) + "|"]
     for design in record["designs"]:
         for name in record["learners"]:
             jobs = _jobs(record, name, design)
@@ -250,16 +265,14 @@ def window_table(record: dict[str, Any], windows: int = 5) -> str:
                 continue
             curves = [np.asarray(_job_curve(j), dtype=float) for j in jobs]
             validations = [np.asarray(j.get("validation_mg") or np.empty((0, 2)), dtype=float) for j in jobs]
-            rows = (("training error (mg)", [[c[a:b] for c in curves] for a, b in spans]),
-                    ("validation L (mg)", [[v[(v[:, 0] > a) & (v[:, 0] <= b), 1] for v in validations if len(v)]
-                                           for a, b in spans]))
-            for label, per_span in rows:
-                cells = []
-                for values in per_span:
-                    means = [float(np.mean(v)) for v in values if len(v)]
-                    spread = f" ± {np.std(means):.2f}" if len(means) > 1 else ""
-                    cells.append(f"{np.mean(means):.2f}{spread}" if means else "–")
-                if any(c != "–" for c in cells):
+            series = [np.column_stack([np.arange(1, len(c) + 1), c]) for c in curves]
+            rows = (("training error (mg)", series), ("validation L (mg)", [v for v in validations if len(v)]))
+            for label, per_seed in rows:
+                cells = [_seed_spread([float(np.mean(v[(v[:, 0] > a) & (v[:, 0] <= b), 1])) for v in per_seed
+                                       if np.any((v[:, 0] > a) & (v[:, 0] <= b))]) for a, b in spans]
+                cells.append(_seed_spread([_slope_per_100(v[v[:, 0] > half]) for v in per_seed
+                                           if np.sum(v[:, 0] > half) > 2]))
+                if any(c != "–" for c in cells[:-1]):
                     lines.append(f"| {design} | {name} | {len(jobs)} | {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
