@@ -244,6 +244,11 @@ def _seed_spread(values: list[float]) -> str:
     return f"{np.mean(values):.2f}" + (f" ± {np.std(values):.2f}" if len(values) > 1 else "")
 
 
+def _between(points: np.ndarray, first: int, last: int) -> np.ndarray:
+    """The (episode, mg) *points* with an episode in (*first*, *last*]."""
+    return points[(points[:, 0] > first) & (points[:, 0] <= last)]
+
+
 def _slope_per_100(points: np.ndarray) -> float:
     """The least-squares slope of (episode, mg) *points*, in mg per 100 episodes."""
     return 100.0 * float(np.polyfit(points[:, 0], points[:, 1], 1)[0])
@@ -268,10 +273,10 @@ def window_table(record: dict[str, Any], windows: int = 5) -> str:
             series = [np.column_stack([np.arange(1, len(c) + 1), c]) for c in curves]
             rows = (("training error (mg)", series), ("validation L (mg)", [v for v in validations if len(v)]))
             for label, per_seed in rows:
-                cells = [_seed_spread([float(np.mean(v[(v[:, 0] > a) & (v[:, 0] <= b), 1])) for v in per_seed
-                                       if np.any((v[:, 0] > a) & (v[:, 0] <= b))]) for a, b in spans]
-                cells.append(_seed_spread([_slope_per_100(v[v[:, 0] > half]) for v in per_seed
-                                           if np.sum(v[:, 0] > half) > 2]))
+                cells = [_seed_spread([float(np.mean(span[:, 1])) for v in per_seed
+                                       if len(span := _between(v, a, b))]) for a, b in spans]
+                cells.append(_seed_spread([_slope_per_100(last) for v in per_seed
+                                           if len(last := _between(v, half, record["episodes"])) > 2]))
                 if any(c != "–" for c in cells[:-1]):
                     lines.append(f"| {design} | {name} | {len(jobs)} | {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
