@@ -21,7 +21,7 @@ import numpy as np
 from powder_codesign import ToolDesign
 from powder_codesign.analysis.bench import BenchTable
 from powder_codesign.sim import PowderSim, fidelity_config, load_library
-from powder_codesign.sim.loading import DEFAULT_FILL, brim_full_particles, settled_bed
+from powder_codesign.sim.loading import DEFAULT_FILL, brim_full_particles, scoop
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS
 from powder_codesign.train.baseline import ScriptedController
 from powder_codesign.train.evaluate import evaluate
@@ -38,9 +38,8 @@ def max_steps(design: ToolDesign, material: str, fidelity: str) -> dict[str, flo
     params = load_library()[material].parameter_sets[0]
     low = fidelity_config("low")
     full = brim_full_particles(design, low)
-    bed = settled_bed(design, params, full + max(1, round(0.03 * full)), low)
     sim = PowderSim(design, fidelity_config(fidelity), seed=0)
-    sim.load(bed[np.argsort(bed[:, 2], kind="stable")[:round(FILL * full)]], params)
+    sim.load(scoop(design, params, full, low)[:round(FILL * full)], params)
     start = time.perf_counter()
     for incline, shake in DEFAULT_ACTIONS:
         result = sim.step(incline, shake)

@@ -17,7 +17,7 @@ from powder_codesign import ToolDesign
 from powder_codesign.sim import PowderSim, fidelity_config, load_library, motion
 from powder_codesign.sim.aor import AorSetup, fit_heap_angle, measure_aor, pedestal_grid
 from powder_codesign.sim.config import GRAVITY
-from powder_codesign.sim.loading import brim_full_particles, settled_bed
+from powder_codesign.sim.loading import brim_full_particles, scoop
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.particles import ParticleSystem
 
@@ -31,9 +31,8 @@ def _loaded(design: ToolDesign, params: ParticleParams, fidelity: str, fill: flo
     low = fidelity_config("low")
     full = brim_full_particles(design, low)
     n = round(fill * full)
-    bed = settled_bed(design, params, full + max(1, round(0.03 * full)), low, seed=seed)
     sim = PowderSim(design, fidelity_config(fidelity), seed=0)
-    sim.load(bed[np.argsort(bed[:, 2], kind="stable")[:n]], params)
+    sim.load(scoop(design, params, full, low, seed=seed)[:n], params)
     return sim
 
 

@@ -16,7 +16,7 @@ from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim import PowderSim
 from powder_codesign.sim.config import Fidelity
 from powder_codesign.sim.library import MaterialLibrary
-from powder_codesign.sim.loading import load_settings, settled_bed
+from powder_codesign.sim.loading import scoop
 from powder_codesign.sim.materials import Material, load_library
 from powder_codesign.sim.simulator import MAX_PITCH_DEG, StepResult
 
@@ -99,12 +99,11 @@ class PowderWeighingEnv(gym.Env):
 
     # ------------------------------------------------------------------------------ episode
     def _bed(self, material: Material, index: int) -> np.ndarray:
-        """The settled bed of the largest load for this material and parameter set (cached)."""
+        """The scoop (:func:`~powder_codesign.sim.loading.scoop`) of the largest load for this material and
+        parameter set (cached): its lowest n particles are a load of n."""
         key = (material.name, index)
         if key not in self._beds:
-            # a few more than the largest load, so that a bed that lost a particle over the rim still holds it
-            most = self.particle_range[1] + max(1, round(0.03 * self.particle_range[1]))
-            self._beds[key] = settled_bed(self.design, material.parameter_sets[index], most, load_settings())
+            self._beds[key] = scoop(self.design, material.parameter_sets[index], self.particle_range[1])
         return self._beds[key]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -131,9 +130,8 @@ class PowderWeighingEnv(gym.Env):
             n = min(n, len(bed))
         if not 1 <= n <= len(bed):
             raise InputError(f"n_particles: {n} must be in [1, {len(bed)}]")
-        lowest = bed[np.argsort(bed[:, 2], kind="stable")[:n]]  # the rest of a settled bed stays at rest
         self.sim = PowderSim(self.design, self.config, seed=int(rng.integers(2**31)))
-        self.sim.load(lowest, material.parameter_sets[index])
+        self.sim.load(bed[:n], material.parameter_sets[index])
         self.material, self.parameter_set = material, index
         self.steps_done = 0
         self.error = self.target  # Δ_0

@@ -101,6 +101,26 @@ def brim_full_particles(design: ToolDesign, config: SimConfig) -> int:
     return max(1, round(count * design.capacity() / standard.capacity()))
 
 
+#: How a design's load scales from the standard tool's (SPEC §3): with its capacity (the bowl and the region
+#: the spike walls enclose, filled to their tops: what an overfilled tool keeps below its walls' tops, measured
+#: in docs/sim.md) or with its bowl alone (a bench whose scoop is tuned to the bowl's share).
+LOAD_MODELS = ("capacity", "bowl")
+
+
+def load_particles(design: ToolDesign, model: str = "capacity", config: SimConfig | None = None) -> int:
+    """The particles of a 100 % load of *design* under the load *model* (:data:`LOAD_MODELS`): the standard
+    tool's brim-full bed below its rim, scaled by the model's ratio of *design* to the standard tool."""
+    config = config or load_settings()
+    if model not in LOAD_MODELS:
+        raise InputError(f"load_model: {model!r} is not one of {', '.join(LOAD_MODELS)}")
+    if model == "capacity":
+        return brim_full_particles(design, config)
+    standard = ToolDesign()
+    full = brim_full_particles(standard, config)
+    (a, b, c), (a0, b0, c0) = design.semi_axes, standard.semi_axes
+    return max(1, round(full * (a * b * c) / (a0 * b0 * c0)))
+
+
 def load_settings() -> SimConfig:
     """The solver settings every initial load is settled and counted at (:data:`LOAD_FIDELITY`'s)."""
     return fidelity_config(LOAD_FIDELITY)
@@ -151,3 +171,22 @@ def settled_bed(design: ToolDesign, params: ParticleParams, n: int, config: SimC
         np.save(buf, positions)
         atomic_write_bytes(path, buf.getvalue())
     return positions
+
+
+
+#: A scooped bed is settled with this many more particles than its largest load (a settled bed may lose one
+#: or two over the rim: the lowest loads of a slightly larger bed are all still in the tool).
+SCOOP_SPARE = 0.03
+
+
+def scoop(design: ToolDesign, params: ParticleParams, most: int, config: SimConfig | None = None,
+          seed: int = 0) -> np.ndarray:
+    """A scoop for loads of up to *most* particles: a bed of *most* plus :data:`SCOOP_SPARE` particles
+    settled in the level tool (cached), its rows sorted from the lowest particle up. Its first *n* rows are
+    a load of *n* particles at rest (the rest of the bed lay above them), so one bed serves every load of
+    an episode's range: ``scoop(design, params, most)[:n]``."""
+    if isinstance(most, bool) or not isinstance(most, (int, np.integer)) or most < 1:
+        raise InputError(f"most: {most!r} must be an integer ≥ 1")
+    bed = settled_bed(design, params, int(most) + max(1, round(SCOOP_SPARE * most)), config or load_settings(),
+                      seed=seed)
+    return bed[np.argsort(bed[:, 2], kind="stable")]
