@@ -6,6 +6,7 @@ import dataclasses
 import json
 import math
 
+import numpy as np
 import pytest
 
 from powder_codesign import ToolDesign
@@ -173,6 +174,24 @@ def test_a_result_agrees_per_powder_and_overall_on_the_common_powders():
     header, *lines = result.csv_text().splitlines()
     assert header.startswith("design,key,material,bench_mg") and len(lines) == 7
     assert result.figure_png().startswith(b"\x89PNG")
+
+
+def test_the_gap_and_the_failures_are_counted_from_the_cells():
+    # bench: two failures (14, 12 mg) and two good cells (1, 2 mg); the twin fails one of each
+    made = rows({"sand": [6.0, 4.0, 7.0, 1.0]}, {"sand": [14.0, 12.0, 1.0, 2.0]})
+    result = ValidationResult(made)
+    gap = result.abs_gap()
+    assert gap["mean_mg"] == pytest.approx((8 + 8 + 6 + 1) / 4)
+    assert gap["sd_mg"] == pytest.approx(float(np.std([8, 8, 6, 1], ddof=1)))
+    assert (gap["paper_mean_mg"], gap["paper_sd_mg"]) == (1.78, 1.94)
+    fails = result.failures()
+    assert [c["bench_mg"] for c in fails["bench_failures"]] == [14.0, 12.0]
+    assert fails["caught"] == 1 and [c["twin_fails"] for c in fails["bench_failures"]] == [True, False]
+    assert [c["sim_mg"] for c in fails["false_failures"]] == [7.0] and fails["bench_good_cells"] == 2
+    text = result.markdown()
+    assert "1 of 2 fail in the twin" in text and "1 of the bench's 2 cells under 3 mg fail" in text
+    assert "5.75 ±" in text and "1.78 ± 1.94" in text
+    assert json.loads(json.dumps(result.to_dict()))["failures"]["caught"] == 1
 
 
 def test_without_a_common_powder_the_overall_agreement_says_why():

@@ -50,6 +50,13 @@ from powder_codesign.sim.config import Fidelity
 
 Controller = Callable[[np.ndarray], np.ndarray]
 
+#: The paper's sim-to-real gap |simulated − real| (mg, mean ± sd over the in-distribution cells of Table I,
+#: high fidelity), the figure the twin's gap is compared with.
+PAPER_ABS_GAP_MG = (1.78, 1.94)
+#: A bench cell at or above this error failed (the target is 15 mg); a twin cell at or above FAILS_MG fails;
+#: a bench cell below GOOD_MG dosed well, and a twin failure there is a false failure.
+BENCH_FAILURE_MG, FAILS_MG, GOOD_MG = 10.0, 5.0, 3.0
+
 @dataclass(frozen=True)
 class ControllerChoice:
     """How a design is driven in a validation: a label and one factory per seed (a trained policy per seed;
@@ -256,13 +263,37 @@ class ValidationResult:
             found = dataclasses.replace(found, reason="no powder was measured with every design")
         return found
 
+    def abs_gap(self) -> dict[str, float]:
+        """Mean and sd of |twin − bench| over the (design, powder) cells, beside the paper's
+        (:data:`PAPER_ABS_GAP_MG`)."""
+        gaps = np.abs([r.gap_mg for r in self.rows])
+        return {"mean_mg": float(gaps.mean()) if len(gaps) else float("nan"),
+                "sd_mg": float(gaps.std(ddof=1)) if len(gaps) > 1 else 0.0, "cells": len(gaps),
+                "paper_mean_mg": PAPER_ABS_GAP_MG[0], "paper_sd_mg": PAPER_ABS_GAP_MG[1]}
+
+    def failures(self) -> dict[str, Any]:
+        """The bench's failures (error ≥ :data:`BENCH_FAILURE_MG`) against the twin's (≥ :data:`FAILS_MG`),
+        and the twin's false failures: cells the bench dosed well (< :data:`GOOD_MG`) that fail in the twin."""
+        failed = [r for r in self.rows if r.bench_mg >= BENCH_FAILURE_MG]
+        false = [r for r in self.rows if r.bench_mg < GOOD_MG and r.sim_mg >= FAILS_MG]
+
+        def cell(r: ValidationRow) -> dict[str, Any]:
+            return {"design": r.design, "material": r.material, "bench_mg": r.bench_mg, "sim_mg": r.sim_mg,
+                    "twin_fails": r.sim_mg >= FAILS_MG}
+
+        return {"bench_failure_mg": BENCH_FAILURE_MG, "fails_mg": FAILS_MG, "good_mg": GOOD_MG,
+                "bench_failures": [cell(r) for r in failed], "caught": sum(r.sim_mg >= FAILS_MG for r in failed),
+                "false_failures": [cell(r) for r in false],
+                "bench_good_cells": sum(r.bench_mg < GOOD_MG for r in self.rows)}
+
     # ------------------------------------------------------------------------------------------ files
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON types; the agreements and per-design means too (for the reader: recomputed when read)."""
         return {"rows": [r.to_dict() for r in self.rows],
                 "per_material": {m: a.to_dict() for m, a in self.per_material.items()},
                 "overall": self.overall.to_dict(), "common_materials": list(self.common_materials),
-                "per_design": self.per_design(), "fidelity": self.fidelity,
+                "per_design": self.per_design(), "abs_gap": self.abs_gap(), "failures": self.failures(),
+                "fidelity": self.fidelity,
                 "episodes_per_material": self.episodes_per_material, "seed": self.seed, "task": self.task,
                 "table": self.table, "bench_target_mg": self.bench_target_mg, "notes": list(self.notes)}
 
@@ -303,6 +334,17 @@ class ValidationResult:
             lines.append(f"| {name} | {a.n} | {_correlation(a.spearman, a.spearman_p, a.reason)} | "
                          f"{_correlation(a.kendall, a.kendall_p, a.reason)} | {_mg(a.mean_gap_mg, '+.2f')} | "
                          f"{_mg(a.mean_abs_gap_mg, '.2f')} |")
+        gap, fails = self.abs_gap(), self.failures()
+        lines += ["", f"Mean |twin − bench| over {gap['cells']} cells: {gap['mean_mg']:.2f} ± {gap['sd_mg']:.2f} mg "
+                      f"(the paper's simulator: {gap['paper_mean_mg']:.2f} ± {gap['paper_sd_mg']:.2f} mg).", "",
+                  f"The bench's failures (error ≥ {fails['bench_failure_mg']:g} mg): {fails['caught']} of "
+                  f"{len(fails['bench_failures'])} fail in the twin (≥ {fails['fails_mg']:g} mg); "
+                  f"{len(fails['false_failures'])} of the bench's {fails['bench_good_cells']} cells under "
+                  f"{fails['good_mg']:g} mg fail in the twin.", "",
+                  "| design | powder | bench (mg) | twin (mg) | fails in the twin |", "|---|---|---|---|---|"]
+        for c in fails["bench_failures"] + fails["false_failures"]:
+            lines.append(f"| {c['design']} | {c['material']} | {c['bench_mg']:.2f} | {c['sim_mg']:.2f} | "
+                         f"{'yes' if c['twin_fails'] else 'no'} |")
         return "\n".join([*lines, *(f"\nNote: {note}" for note in self.notes)]) + "\n"
 
     def figure_png(self) -> bytes:

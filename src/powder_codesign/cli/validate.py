@@ -48,6 +48,12 @@ def _human(s: dict[str, Any]) -> str:
              f"seed {s['seed']}); gap = twin − bench",
              _row(f"overall ({common})", s["overall"])]
     lines += [_row(m, a) for m, a in s["per_material"].items()]
+    gap, fails = s["abs_gap"], s["failures"]
+    lines.append(f"mean |twin − bench| {gap['mean_mg']:.2f} ± {gap['sd_mg']:.2f} mg over {gap['cells']} cells "
+                 f"(the paper's simulator: {gap['paper_mean_mg']:.2f} ± {gap['paper_sd_mg']:.2f} mg)")
+    lines.append(f"the bench's failures (≥ {fails['bench_failure_mg']:g} mg): {fails['caught']} of "
+                 f"{len(fails['bench_failures'])} fail in the twin (≥ {fails['fails_mg']:g} mg); false failures: "
+                 f"{len(fails['false_failures'])} of {fails['bench_good_cells']} cells under {fails['good_mg']:g} mg")
     lines.append(f"files in {s['out']}: {', '.join(FILES)}")
     lines += [f"note: {n}" for n in s["notes"]]
     return "\n".join(lines)
