@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> None:
             ax.plot(grid / d, scale * (grid - fit.k * d), "-", color=line.get_color())
         ax.set_xlabel("orifice D / grain d")
         ax.set_ylabel("W$^{2/5}$ (mg/s)$^{2/5}$")
-        ax.set_title("Silo discharge (0 = clogged)")
+        ax.set_title("Silo discharge (0: clogged, or under 30 % left in 0.6 s)")
         ax.legend(fontsize=8)
         fig.tight_layout()
         args.figure.parent.mkdir(parents=True, exist_ok=True)
