@@ -13,3 +13,8 @@ demonstration_episodes: 10
 learning_starts_episodes: 0
 validate_every: 30
 validation_episodes: 2
+# Re-validation (issue 30): the 3 best validated policies are scored again at the end on 5 fresh episodes per
+# powder, and the best of those is the run's policy; 8 validation episodes alone pick partly for luck. It only
+# reads policies, so training is as before (issue 14's runs had it off: revalidate_best 0).
+revalidate_best: 3
+revalidation_episodes: 5

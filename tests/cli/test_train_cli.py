@@ -6,6 +6,9 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
+
+from powder_codesign.train import LearnerSettings
 
 
 def run(*args: str, env=None) -> subprocess.CompletedProcess:
@@ -16,7 +19,7 @@ def run(*args: str, env=None) -> subprocess.CompletedProcess:
 def test_train_then_resume_then_evaluate(tmp_path):
     env = dict(os.environ, POWDER_CODESIGN_CACHE=str(tmp_path / "cache"))
     common = ["--materials", "salt", "--target-mg", "2", "--load-mg", "6,8"]
-    sac = ["--sac", "net_arch=16,16", "--sac", "batch_size=16", "--sac", "ent_coef=0.02"]
+    sac = ["--learner-name", "sac", "--sac", "net_arch=16,16", "--sac", "batch_size=16", "--sac", "ent_coef=0.02"]
     proc = run("train", "--preset", "standard", "--episodes", "2", "--out", str(tmp_path / "runs"), *common, *sac,
                "--json", env=env)
     assert proc.returncode == 0, proc.stderr
@@ -81,10 +84,32 @@ def test_train_takes_a_learner_config_file_and_pairs_over_it(tmp_path):
 def test_a_validated_run_says_which_policy_is_its_own(tmp_path):
     env = dict(os.environ, POWDER_CODESIGN_CACHE=str(tmp_path / "cache"))
     common = ["--materials", "salt", "--target-mg", "2", "--load-mg", "6,8"]
-    learner = ["--learner", "net_arch=16,16", "--learner", "validate_every=1", "--learner", "validation_episodes=1"]
+    learner = ["--learner-name", "sac", "--learner", "net_arch=16,16", "--learner", "validate_every=1",
+               "--learner", "validation_episodes=1"]
     proc = run("train", "--preset", "standard", "--episodes", "2", "--out", str(tmp_path / "runs"), *common,
                *learner, env=env)
     assert proc.returncode == 0, proc.stderr
     assert "2 episodes, 20 transitions" in proc.stdout and "its policy: the best validated, episode " in proc.stdout
     proc = run("train", "--learner", "validate_every=-5")
     assert proc.returncode == 2 and "validate_every: -5 must be an integer ≥ 0" in proc.stderr
+
+
+def test_train_defaults_to_the_measured_best_learner_and_takes_the_papers_sac_by_name(tmp_path):
+    from powder_codesign.cli.train import learner_settings
+    from powder_codesign.train.named import DROQ_G09
+
+    assert learner_settings(()) == DROQ_G09 and learner_settings((), name="droq-g09") == DROQ_G09
+    assert learner_settings(("batch_size=16",), name="sac") == LearnerSettings(batch_size=16)
+    assert (DROQ_G09.gamma, DROQ_G09.validate_every, DROQ_G09.revalidate_best) == (0.9, 30, 3)
+    # the shipped configuration file is the same learner
+    assert LearnerSettings.load(Path(__file__).parents[2] / "configs/learners/droq-g09.yaml") == DROQ_G09
+    # through the entry point: the default plays droq-g09's 10 demonstrations first, so 2 episodes are too few
+    proc = run("train", "--preset", "standard", "--episodes", "2", "--out", str(tmp_path / "runs"))
+    assert proc.returncode == 2 and "budget_episodes: 2 is below demonstration_episodes (10)" in proc.stderr
+    proc = run("train", "--learner-name", "sac", "--learner-config", str(tmp_path / "x.yaml"))
+    assert proc.returncode == 2 and "x.yaml" in proc.stderr
+    (tmp_path / "x.yaml").write_text("algorithm: sac\n")
+    proc = run("train", "--learner-name", "sac", "--learner-config", str(tmp_path / "x.yaml"))
+    assert proc.returncode == 2 and "either --learner-name or --learner-config" in proc.stderr
+    proc = run("train", "--learner-name", "ppo")
+    assert proc.returncode == 2 and "'ppo' is not one of 'droq-g09', 'sac'" in proc.stderr

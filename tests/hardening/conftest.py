@@ -11,8 +11,8 @@ from powder_codesign.cli.common import run_cli
 from powder_codesign.cli.main import cli
 from tests.sim.conftest import _bed_cache  # noqa: F401  (settled beds cached once per session)
 
-TINY = ["--materials", "salt", "--target-mg", "2", "--load-mg", "6,8", "--sac", "net_arch=16,16",
-        "--sac", "batch_size=16", "--sac", "learning_starts_episodes=1"]
+TINY = ["--materials", "salt", "--target-mg", "2", "--load-mg", "6,8", "--learner-name", "sac",
+        "--sac", "net_arch=16,16", "--sac", "batch_size=16", "--sac", "learning_starts_episodes=1"]
 
 
 def cli_run(capsys, *args: str) -> tuple[int, str, str]:

@@ -8,7 +8,7 @@ import pytest
 
 from powder_codesign.env.task import TaskConfig
 from powder_codesign.train import LearnerSettings, TrainingRun, evaluate
-from powder_codesign.train.validation import VALIDATION_SEED
+from powder_codesign.train.validation import REVALIDATION_SEED, VALIDATION_SEED
 from tests.train.conftest import policy_weights
 
 SMALL = TaskConfig(load_mg=(6.0, 8.0), target_mg=2.0, materials=("salt", "sand"))
@@ -58,3 +58,42 @@ def test_a_run_without_validation_has_none_and_its_controller_is_the_latest_poli
 def test_bad_validation_settings_name_the_field(fields, message):
     with pytest.raises(ValueError, match=message):
         LearnerSettings(**fields)
+
+
+REVALIDATED = LearnerSettings(validate_every=1, validation_episodes=1, revalidate_best=2, revalidation_episodes=1,
+                              **TINY)
+
+
+def test_the_best_candidates_are_revalidated_on_fresh_episodes_and_the_best_of_those_is_the_policy(tmp_path):
+    plain = TrainingRun(tmp_path / "plain", "standard", seed=3, task=SMALL, settings=LearnerSettings(**TINY))
+    plain.train(4, progress=False)
+    run = TrainingRun(tmp_path / "run", "standard", seed=3, task=SMALL, settings=REVALIDATED)
+    state = run.train(4, progress=False)
+    assert run._read_curve() == plain._read_curve()  # it only reads the policy
+    validation = run.validation()
+    scores = dict(validation.history)
+    assert sorted(validation.candidates) == sorted(sorted(scores, key=lambda e: (scores[e], e))[:2])
+    assert set(validation.revalidated) == set(validation.candidates)
+    model = run.load_model()
+    for episode, weights in validation.candidates.items():
+        model.policy.load_state_dict(weights)
+        fresh = evaluate(lambda obs: model.predict(obs, deterministic=True)[0], "standard", "low",
+                         episodes_per_material=1, task=SMALL, seed=REVALIDATION_SEED)
+        assert fresh.score == pytest.approx(validation.revalidated[episode])
+    picked = min(sorted(validation.revalidated.items()), key=lambda point: point[1])
+    assert (state["validation"]["policy_episode"], state["validation"]["revalidation_mg"]) == picked
+    again = evaluate(run.controller(), "standard", "low", episodes_per_material=1, task=SMALL, seed=REVALIDATION_SEED)
+    assert again.score == pytest.approx(picked[1])
+
+
+def test_a_run_resumed_to_a_larger_budget_picks_as_one_trained_there_at_once(tmp_path):
+    whole = TrainingRun(tmp_path / "whole", "standard", seed=5, task=SMALL, settings=REVALIDATED)
+    whole.train(4, progress=False)
+    parts = TrainingRun(tmp_path / "parts", "standard", seed=5, task=SMALL, settings=REVALIDATED)
+    parts.train(2, progress=False)
+    assert set(parts.validation().revalidated) == {1, 2}  # re-validated at its first budget
+    TrainingRun.from_folder(parts.folder).train(4, progress=False)
+    a, b = parts.validation(), whole.validation()
+    assert (a.history, a.revalidated, sorted(a.candidates)) == (b.history, b.revalidated, sorted(b.candidates))
+    assert parts.state()["validation"] == whole.state()["validation"]
+    assert np.array_equal(policy_weights(parts.load_model(best=True)), policy_weights(whole.load_model(best=True)))

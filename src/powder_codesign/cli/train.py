@@ -33,6 +33,8 @@ from powder_codesign.train import (
     evaluate,
     tune_baseline,
 )
+from powder_codesign.train.named import DEFAULT_LEARNER, LEARNERS
+from powder_codesign.train.named import learner as named_learner
 from powder_codesign.train.settings import field_names
 from powder_codesign.train.tuning import DEFAULT_CANDIDATES, DEFAULT_EPISODES_PER_MATERIAL
 from powder_codesign.utils.config import from_mapping
@@ -82,10 +84,14 @@ def _flag(text: str) -> int | float | str | bool:
     return {"true": True, "false": False}.get(lowered, _number(text))
 
 
-def learner_settings(pairs: tuple[str, ...], config: Path | None = None) -> LearnerSettings:
-    """LearnerSettings from a YAML/TOML file (*config*) and ``NAME=VALUE`` pairs over it (``net_arch=128,128``;
-    numbers, ``true``/``false``, ``auto`` or an algorithm's name)."""
-    values: dict[str, Any] = {} if config is None else asdict(LearnerSettings.load(config))
+def learner_settings(pairs: tuple[str, ...], config: Path | None = None, name: str | None = None) -> LearnerSettings:
+    """LearnerSettings from a named learner (*name*, default :data:`DEFAULT_LEARNER`) or a YAML/TOML file
+    (*config*, over SB3's defaults), and ``NAME=VALUE`` pairs over it (``net_arch=128,128``; numbers,
+    ``true``/``false``, ``auto`` or an algorithm's name)."""
+    if name is not None and config is not None:
+        raise click.UsageError("give either --learner-name or --learner-config, not both")
+    values: dict[str, Any] = asdict(LearnerSettings.load(config) if config is not None
+                                    else named_learner(name or DEFAULT_LEARNER))
     for pair in pairs:
         name, sep, text = pair.partition("=")
         if not sep or not name:
@@ -121,10 +127,14 @@ def env_options(func):
                    "updates per step), which otherwise undo the donor's policy on a near-empty buffer.")
 @click.option("--checkpoint-every", type=click.IntRange(min=1), default=None,
               help="Episodes between checkpoints (default 5, rounded up to a multiple of n_envs).")
+@click.option("--learner-name", "learner_name", type=click.Choice(list(LEARNERS)), default=None,
+              help=f"A named learner (default {DEFAULT_LEARNER}, the measured best: DroQ at discount 0.9 with "
+                   "validation; sac: the paper's); --learner pairs override it.")
 @click.option("--learner-config", "config", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               default=None,
-              help="A YAML or TOML file of learner settings (the names below, at the top level or under "
-                   "'learner:', e.g. configs/learners/tqc.yaml); --learner pairs override it.")
+              help="Instead of --learner-name, a YAML or TOML file of learner settings over SB3's defaults (the "
+                   "names below, at the top level or under 'learner:', e.g. configs/learners/tqc.yaml); "
+                   "--learner pairs override it.")
 @click.option("--learner", "--sac", "learner", multiple=True, metavar="NAME=VALUE",
               help=f"A learner setting (repeatable): {', '.join(field_names())}; e.g. --learner algorithm=tqc "
                    "--learner gradient_steps=4 --learner net_arch=128,128 (docs/train.md). A resumed run must be "
@@ -132,13 +142,15 @@ def env_options(func):
 @env_options
 @JSON_OPTION
 def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, warm_start, warm_start_buffer,
-                  checkpoint_every, config, learner, materials, target_mg, load_mg, as_json) -> None:
-    """Train (or resume) a policy (SAC, TQC, CrossQ or DroQ) for one design and seed; progress on stderr."""
+                  checkpoint_every, learner_name, config, learner, materials, target_mg, load_mg, as_json) -> None:
+    """Train (or resume) a policy (SAC, TQC, CrossQ or DroQ; by default droq-g09) for one design and seed;
+    progress on stderr."""
     if warm_start_buffer and warm_start is None:
         raise click.UsageError("--warm-start-buffer needs --warm-start DIR")
     design = resolve_design(preset, depth, width, spikes)
     task = task_from_options(materials, target_mg, load_mg)
-    run = TrainingRun(out, design, seed, fidelity=fidelity, task=task, settings=learner_settings(learner, config),
+    settings = learner_settings(learner, config, learner_name)
+    run = TrainingRun(out, design, seed, fidelity=fidelity, task=task, settings=settings,
                       checkpoint_every=checkpoint_every)
     donor = None
     if warm_start is not None:
@@ -161,8 +173,13 @@ def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, w
 def _best_note(state: dict[str, Any]) -> str:
     """Where a run validates: which policy is its own (the best validated)."""
     best = state.get("validation")
-    return "" if best is None else (f" (its policy: the best validated, episode {best['best_episode']}, "
-                                    f"validation L {best['best_mg']:.2f} mg)")
+    if best is None:
+        return ""
+    if "policy_episode" in best:
+        return (f" (its policy: the best re-validated, episode {best['policy_episode']}, re-validation L "
+                f"{best['revalidation_mg']:.2f} mg; best validation L {best['best_mg']:.2f} mg, episode "
+                f"{best['best_episode']})")
+    return f" (its policy: the best validated, episode {best['best_episode']}, validation L {best['best_mg']:.2f} mg)"
 
 
 GAINS_EXAMPLE = "hold_fraction=0.4,ease=2,overshoot=0.3"

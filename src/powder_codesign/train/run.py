@@ -260,6 +260,9 @@ class TrainingRun:
         if best is not None:
             state["validation"] = {"validations": len(progress.validation.history), "best_episode": best[0],
                                    "best_mg": best[1]}
+            picked = progress.validation.picked
+            if picked is not None:
+                state["validation"].update(policy_episode=picked[0], revalidation_mg=picked[1])
         checkpoint.commit(self.folder, files, state)
 
     def _read_curve(self) -> list[tuple[int, str, float]]:
@@ -331,12 +334,28 @@ class TrainingRun:
     def _validate(self, model: Any, done: _Progress, label: str, show: bool) -> None:
         """Score the deterministic policy on the validation episodes (``validate_every``)."""
         score = done.validation.validate(model, done.episodes, self.design, self.fidelity, self.task,
-                                         self.settings.validation_episodes)
+                                         self.settings.validation_episodes, keep=self.settings.revalidate_best)
         model.logger.record("weighing/validation_mg", score)
         if show:
             best_episodes, best_mg = done.validation.best  # type: ignore[misc]
             stderr_log(f"[{label}] episode {done.episodes}: validation L {score:.2f} mg (best {best_mg:.2f} mg, "
                        f"episode {best_episodes})")
+
+    def _revalidate(self, model: Any, done: _Progress, label: str, show: bool) -> None:
+        """At the budget: re-validate the best validated candidates on fresh episodes (``revalidate_best``)."""
+        if self.settings.revalidate_best < 2:
+            return
+
+        def log(episode: int, score: float) -> None:
+            if show:
+                stderr_log(f"[{label}] re-validation of the policy of episode {episode}: L {score:.2f} mg")
+
+        picked = done.validation.revalidate(model.policy, self.design, self.fidelity, self.task,
+                                            self.settings.revalidation_episodes, log)
+        if picked is not None:
+            model.logger.record("weighing/revalidation_mg", picked[1])
+            if show:
+                stderr_log(f"[{label}] its policy: episode {picked[0]}, re-validation L {picked[1]:.2f} mg")
 
     def train(self, budget_episodes: int, warm_start: TrainingRun | None = None, progress: bool = True,
               on_episode: Callable[[int, float], None] | None = None, callbacks: Any = None,
@@ -420,6 +439,8 @@ class TrainingRun:
                             reset_num_timesteps=False, tb_log_name=self.settings.algorithm, progress_bar=False)
                 if every and done.episodes % every == 0:
                     self._validate(model, done, label, progress)
+                if done.episodes == budget_episodes:
+                    self._revalidate(model, done, label, progress)
                 self._save(model, done, budget_episodes, source)
                 if theirs.stop_requested:
                     break

@@ -58,6 +58,10 @@ class LearnerSettings:
         validated policy, and its controller, export and warm starts use that one; training is unchanged.
         A multiple of ``n_envs``.
     :param validation_episodes: validation episodes per material (the same episodes at every validation).
+    :param revalidate_best: k ≥ 2: keep the k best validated policies and, when the run reaches its budget,
+        re-validate them on fresh episodes; the best of those is the run's policy
+        (:mod:`~powder_codesign.train.validation`). 0 or 1: the best validated policy, as validated.
+    :param revalidation_episodes: re-validation episodes per material (the same for every candidate).
     """
 
     algorithm: str = "sac"
@@ -81,6 +85,8 @@ class LearnerSettings:
     torch_threads: int = 1
     validate_every: int = 0
     validation_episodes: int = 2
+    revalidate_best: int = 0
+    revalidation_episodes: int = 5
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
@@ -91,10 +97,10 @@ class LearnerSettings:
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
         for name in ("batch_size", "gradient_steps", "torch_threads", "learning_starts_episodes", "n_quantiles",
                      "top_quantiles_to_drop", "n_critics", "n_envs", "demonstration_episodes", "validate_every",
-                     "validation_episodes"):
+                     "validation_episodes", "revalidate_best", "revalidation_episodes"):
             value = getattr(self, name)
             low = 0 if name in ("learning_starts_episodes", "top_quantiles_to_drop", "demonstration_episodes",
-                                "validate_every") else 1
+                                "validate_every", "revalidate_best") else 1
             if not (_is_int(value) and value >= low):
                 raise InputError(f"{name}: {value!r} must be an integer ≥ {low}")
         if self.top_quantiles_to_drop >= self.n_quantiles:
