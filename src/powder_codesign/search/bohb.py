@@ -168,7 +168,8 @@ def run_search(config: SearchConfig, out: str | Path, resume: bool = False, grid
     log(f"search: stopped ({stop})")
     write_progress(out, registry)
     return summarise(out, registry, config, stop, best_stl,
-                     extra={"replay": {"told": driver.replayed, "diverged": driver.diverged}})
+                     extra={"replay": {"told": driver.replayed, "diverged": driver.diverged},
+                            "held_back": driver.skipped})
 
 
 def write_progress(out: Path, registry: Registry) -> Path:

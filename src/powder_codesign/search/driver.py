@@ -10,8 +10,13 @@ of a run's history when it resumes (SPEC §5.2, §5.4).
 - **Planning** happens in the main process when a trial is submitted: the promotion's lineage, and the
   similarity donors among the trials finished (told) by then; a design still in flight is no donor.
 - **Episode budget.** A trial is submitted only if the episodes of all recorded trials (finished or
-  crashed) and of those in flight, every seed counted, plus its own stay within ``total_episodes``; the
-  first that does not fit stops the asking, the trials in flight finish, and the search ends.
+  crashed) and of those in flight, every seed counted, plus its own stay within ``total_episodes``. One
+  that does not fit is held back (never trained, never told) and SMAC is asked for another: Hyperband, which
+  cannot promote past a result it lacks, then gives a lower rung or a new configuration. The asking stops
+  when what is left is below the cheapest trial (:meth:`Driver.cheapest`) or :data:`MAX_SKIPS` asks in a
+  row did not fit; the trials in flight finish, and the search ends. A replay holds back what the
+  recorded run held back: it counts every record as spent, so a trial that did not fit then does not now,
+  and it never stops while records are left to tell.
 - **Records.** The main process is the only writer of the registry: one record per finished trial, with
   its ask number and how many asks had been made when it was told (``ask``, ``told_after``).
 - **Replay.** A resumed search asks a newly seeded SMAC again and tells every recorded trial at the point
@@ -38,6 +43,7 @@ from powder_codesign.search.trial import TrialTask
 from powder_codesign.utils.log import Log
 
 MAX_ASKS = 1_000_000  # a guard only: the episode budget ends the search
+MAX_SKIPS = 100  # asks in a row whose trial did not fit the budget before the search gives up asking
 
 
 @dataclass(frozen=True)
@@ -87,6 +93,8 @@ class Driver:
         self.stop: str | None = None
         self.replayed = 0
         self.diverged = 0
+        self.skipped = 0  # asks held back because their trial did not fit the budget
+        self._skips_in_a_row = 0
 
     # ------------------------------------------------------------------------------ the loop
     def run(self) -> str:
@@ -122,6 +130,7 @@ class Driver:
         key = (design.key, asked.budget)
         if key in self.recorded:
             self.waiting[key] = asked
+            self._skips_in_a_row = 0  # the recorded run submitted it here
             return
         record = self.objective.cached(design, asked.budget)
         if record is not None:  # told already (never seen from SMAC 2.4): told again, never trained again
@@ -136,15 +145,37 @@ class Driver:
         cost = plan.episodes_per_seed * len(self.objective.seeds)
         committed = self._committed()
         if committed + cost > self.config.total_episodes:
-            spent = "spent or in flight" if self.running else "spent"
-            self.stop = (f"episode budget: {committed} of {self.config.total_episodes} {spent}, "
-                         f"the next trial needs {cost}")
+            self._hold_back(asked, committed, cost)
             return
+        self._skips_in_a_row = 0
         self.log(f"[trial {asked.number}] {asked.design.key} budget {asked.budget}: {plan.describe()}, "
                  f"seeds {list(self.objective.seeds)}")
         task = TrialTask.of(self.objective, asked.design, asked.budget, plan)
         handle = self.pool.submit(task, f"trial-{asked.number}")
         self.running[handle] = _Running(asked, plan, cost)
+
+    def cheapest(self) -> int:
+        """Episodes (every seed) of the cheapest trial a search can ask: b_min, or a warm start's ⌈φ·b_min⌉."""
+        c = self.config
+        per_seed = min(c.b_min, math.ceil(c.phi * c.b_min)) if c.use_similarity else c.b_min
+        return per_seed * len(self.objective.seeds)
+
+    def _hold_back(self, asked: _Asked, committed: int, cost: int) -> None:
+        """A trial that does not fit the budget: ask for another unless nothing can fit any more."""
+        total = self.config.total_episodes
+        spent = "spent or in flight" if self.running else "spent"
+        left = total - committed
+        self._skips_in_a_row += 1
+        if not self.pending and left < self.cheapest():
+            self.stop = (f"episode budget: {committed} of {total} {spent}, {left} left, below the cheapest trial "
+                         f"({self.cheapest()})")
+        elif not self.pending and self._skips_in_a_row >= MAX_SKIPS:
+            self.stop = (f"episode budget: {committed} of {total} {spent}; {MAX_SKIPS} trials in a row did not "
+                         f"fit the {left} left")
+        else:
+            self.skipped += 1
+            self.log(f"[ask {asked.number}] {asked.design.key} budget {asked.budget} needs {cost} episodes, "
+                     f"{left} left: asking for another trial")
 
     def _collect(self) -> None:
         done = self.pool.wait(list(self.running))
