@@ -34,6 +34,7 @@ from powder_codesign.search.pool import check_pool, open_pool
 from powder_codesign.search.registry import Registry, TrialRecord
 from powder_codesign.search.run import prepare_run
 from powder_codesign.utils.io import atomic_write_json, atomic_write_text
+from powder_codesign.utils.lock import run_folder
 from powder_codesign.utils.log import Log, stderr_log
 
 
@@ -140,6 +141,12 @@ def run_search(config: SearchConfig, out: str | Path, resume: bool = False, grid
     """
     check_pool(config.workers, scheduler)
     out = Path(out)
+    with run_folder(out, "out"):  # no second job in this folder while this one runs
+        return _search(config, out, resume, grid_dir, log, best_stl, scheduler, on_progress)
+
+
+def _search(config: SearchConfig, out: Path, resume: bool, grid_dir: str | Path | None, log: Log, best_stl: int,
+            scheduler: str | None, on_progress: Callable[[int, int], Any] | None) -> dict[str, Any]:
     prepare_run(out, config, "search", resume, extra={"grid": None if grid_dir is None else str(grid_dir)})
     registry = Registry(out)
     warm = _warm_start_records(config, out, registry, None if grid_dir is None else Path(grid_dir), log,

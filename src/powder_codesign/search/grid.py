@@ -22,6 +22,7 @@ from powder_codesign.search.registry import Registry, TrialRecord
 from powder_codesign.search.run import prepare_run
 from powder_codesign.search.trial import TrialTask
 from powder_codesign.utils.io import atomic_write_json, atomic_write_text
+from powder_codesign.utils.lock import run_folder
 from powder_codesign.utils.log import Log, stderr_log
 
 
@@ -37,6 +38,12 @@ def run_grid(config: SearchConfig, out: str | Path, designs: Sequence[ToolDesign
     check_pool(config.workers, scheduler)
     out = Path(out)
     designs = list(grid_designs() if designs is None else designs)
+    with run_folder(out, "out"):  # no second job in this folder while this one runs
+        return _grid(config, out, designs, resume, log, scheduler)
+
+
+def _grid(config: SearchConfig, out: Path, designs: list[ToolDesign], resume: bool, log: Log,
+          scheduler: str | None) -> dict[str, Any]:
     prepare_run(out, config, "grid", resume, extra={"designs": [d.key for d in designs]})
     registry = Registry(out)
     objective = Objective(config, out, registry, kind="grid", seeds=range(config.seed, config.seed + config.grid_seeds),

@@ -4,6 +4,7 @@ the grid write through it; analysis reads through it.
 ::
 
     <run>/run.json                        the job and its configuration (a resume must match it)
+    <run>/run.lock                        held by the job that runs in the folder (a second one is refused)
     <run>/trials.jsonl                    every finished trial (the registry, append-only)
     <run>/summary.json | results.json     a search's summary | a grid's results (and results.csv)
     <run>/progress.csv                    unique configurations against episodes spent (search)

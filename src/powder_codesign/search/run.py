@@ -10,6 +10,7 @@ from powder_codesign.errors import InputError
 from powder_codesign.search.config import SearchConfig
 from powder_codesign.search.layout import RUN_FILE, TRIALS_FILE, RunLayout
 from powder_codesign.utils.io import atomic_write_json, read_json
+from powder_codesign.utils.lock import LOCK_FILE
 
 
 def prepare_run(out: Path, config: SearchConfig, job: str, resume: bool, extra: dict[str, Any] | None = None) -> None:
@@ -36,7 +37,7 @@ def prepare_run(out: Path, config: SearchConfig, job: str, resume: bool, extra: 
             raise InputError(f"resume: the settings {', '.join(changed)} differ from those {str(out)!r} was started "
                              f"with; only total_episodes, workers and checkpoint_every may change (use a new --out "
                              f"otherwise)")
-    elif out.exists() and any(p.name not in (layout.grid.name, layout.base.name) for p in out.iterdir()):
+    elif out.exists() and any(p.name not in (layout.grid.name, layout.base.name, LOCK_FILE) for p in out.iterdir()):
         raise InputError(f"out: {str(out)!r} exists and is not a run folder; choose an empty or new folder")
     if config.base_policy is not None:  # before run.json: a base that cannot serve leaves no run behind
         from powder_codesign.search.base_policy import import_base

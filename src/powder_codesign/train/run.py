@@ -6,7 +6,8 @@ state and which folder of ``checkpoints/`` holds the checkpoint; switched in one
 ``model.zip`` (networks and optimisers, read weights-only), ``replay_buffer.npz``, ``rng.json`` (every random
 stream, see :mod:`powder_codesign.train.resume`) and ``curve.csv`` (final error of every episode), and with
 ``validate_every`` ``validation.csv`` and ``best_policy.pt`` (:mod:`powder_codesign.train.validation`); ``tb/``
-(TensorBoard). A run killed at any moment and resumed has the same episodes as one never killed.
+(TensorBoard); ``run.lock``, held while a process trains the run (a second one is refused). A run killed
+at any moment and resumed has the same episodes as one never killed.
 Checkpoints written before this layout (``model.zip`` and ``replay_buffer.pkl`` beside the manifest) still
 resume, through SB3's unpickling loader.
 """
@@ -36,6 +37,7 @@ from powder_codesign.train import checkpoint, resume
 from powder_codesign.train.checkpoint import CheckpointError
 from powder_codesign.train.settings import LearnerSettings
 from powder_codesign.train.validation import Validation
+from powder_codesign.utils.lock import run_folder
 from powder_codesign.utils.log import stderr_log
 
 #: Episodes between checkpoints unless told (rounded up to a multiple of the environments stepped together).
@@ -357,7 +359,6 @@ class TrainingRun:
             checkpoint (never inside an episode).
         :returns: the checkpoint state.
         """
-        import torch
         from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
         class _DeferredStop(CallbackList):
@@ -379,6 +380,16 @@ class TrainingRun:
             raise InputError(f"callbacks: {callbacks!r} must be a stable_baselines3 BaseCallback or a list of them")
         if warm_start is not None:
             self._check_donor(warm_start)
+        with run_folder(self.folder, "run folder"):  # no second job trains this run while this one does
+            return self._train(budget_episodes, warm_start, progress, on_episode, _DeferredStop(extra),
+                               warm_start_buffer)
+
+    def _train(self, budget_episodes: int, warm_start: TrainingRun | None, progress: bool,
+               on_episode: Callable[[int, float], None] | None, theirs: Any, warm_start_buffer: bool
+               ) -> dict[str, Any]:
+        import torch
+        from stable_baselines3.common.callbacks import CallbackList
+
         torch.set_num_threads(self.settings.torch_threads)
         state = self.state()
         if state is not None:
@@ -407,7 +418,6 @@ class TrainingRun:
             if warm_start is None:  # a warm-started policy doses already: demonstrations would only cost episodes
                 self._demonstrate(model, done, budget_episodes, on_episode)
         label = f"{self.design.key} seed {self.seed}"
-        theirs = _DeferredStop(extra)
         callback = CallbackList([_callback(done, label, progress, on_episode, self.settings.torch_threads), theirs])
         every = self.settings.validate_every
         try:
