@@ -184,3 +184,18 @@ def test_a_second_train_on_a_held_run_is_refused_and_a_killed_holder_is_taken_ov
     assert result.returncode == 0, result.stderr[-3000:]
     assert checkpoint.read(folder)["episodes"] == done + 1
     assert holder(locks[0]) is None  # released at the end
+
+
+def test_a_job_that_fails_in_a_folder_it_made_leaves_no_folder_and_keeps_one_that_was_there(tmp_path):
+    from powder_codesign.errors import InputError
+    from powder_codesign.utils.lock import run_folder
+
+    made = tmp_path / "new" / "run"
+    with pytest.raises(InputError), run_folder(made):
+        raise InputError("refused")
+    assert not (tmp_path / "new").exists()
+    there = tmp_path / "there"
+    there.mkdir()
+    with pytest.raises(InputError), run_folder(there):
+        raise InputError("refused")
+    assert there.is_dir() and holder(there / LOCK_FILE) is None

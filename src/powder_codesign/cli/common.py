@@ -13,6 +13,41 @@ import click
 from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.morphology.space import parse_levels
+from powder_codesign.utils import checks
+
+
+class Seed(click.ParamType):
+    """A ``--seed``: :func:`powder_codesign.utils.checks.seed` (0 … 2³²−1), the check configs and the API use."""
+
+    name = "SEED"
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> int:
+        if checks.is_integer(value):
+            number = value
+        else:
+            try:
+                number = int(str(value).strip(), 10)
+            except ValueError:
+                self.fail(f"{value!r} is not an integer; allowed are 0 … {checks.MAX_SEED}", param, ctx)
+        try:
+            return checks.seed(number, "seed")
+        except InputError as error:
+            self.fail(str(error).removeprefix("seed: "), param, ctx)
+
+
+#: The type of every subcommand's ``--seed``.
+SEED = Seed()
+
+
+def comma_names(text: str | None, option: str, what: str = "name") -> tuple[str, ...] | None:
+    """A comma-separated list option (``--materials a,b``): ``None`` when not given; empty, with an empty
+    item or an item twice it is refused (never read as "all")."""
+    if text is None:
+        return None
+    try:
+        return checks.comma_list(text, option, what)
+    except InputError as error:
+        raise click.BadParameter(str(error).removeprefix(f"{option}: "), param_hint=option) from None
 
 
 def fidelity_option(help: str, default: str | None = "training") -> Callable[..., Any]:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from powder_codesign.cli.common import JSON_OPTION, emit, out_option
+from powder_codesign.cli.common import JSON_OPTION, SEED, emit, out_option
 from powder_codesign.cli.design import export_design
 from powder_codesign.morphology import ToolDesign, similarity
 
@@ -19,7 +19,7 @@ DEMO_DESIGNS = ("standard", "simbohb-b")
               help="Only export and render the standard tool and design B (seconds) instead of the search.")
 @click.option("--budget-episodes", type=click.IntRange(min=1), default=None,
               help="Total training episodes of the search (default: the demo preset's).")
-@click.option("--seed", type=int, default=None, help="Seed of the search (default: the demo settings', 0).")
+@click.option("--seed", type=SEED, default=None, help="Seed of the search (default: the demo settings', 0).")
 @click.option("--compare-episodes", type=click.IntRange(min=0), default=3, show_default=True,
               help="Episodes per powder of the best design against the standard tool in high fidelity (0: none).")
 @JSON_OPTION

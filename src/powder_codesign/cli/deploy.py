@@ -12,6 +12,7 @@ import click
 
 from powder_codesign.cli.common import (
     JSON_OPTION,
+    SEED,
     design_options,
     emit,
     fidelity_option,
@@ -107,7 +108,7 @@ def _step_line(r: dict[str, Any]) -> str:
               help="Twin's initial load of the standard tool in mg, scaled with capacity (default: the middle "
                    "of the training range).")
 @fidelity_option("Twin's fidelity (default: the policy's training fidelity).", default=None)
-@click.option("--seed", type=int, default=0, show_default=True, help="Twin's seed.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Twin's seed.")
 @click.option("--stable-timeout", type=click.FloatRange(min=0), default=5.0, show_default=True,
               help="Seconds each reading waits for a stable value before taking an unstable one.")
 @click.option("--tolerance-mg", type=click.FloatRange(min=0, min_open=True), default=None,

@@ -10,6 +10,7 @@ import numpy as np
 
 from powder_codesign.cli.common import (
     JSON_OPTION,
+    SEED,
     emit,
     library_option,
     out_option,
@@ -20,6 +21,7 @@ from powder_codesign.cli.common import (
 )
 from powder_codesign.errors import InputError
 from powder_codesign.sim.library import MaterialLibrary, shipped_path, user_path
+from powder_codesign.utils import checks
 from powder_codesign.utils.io import writable_folder
 
 
@@ -81,7 +83,7 @@ def _listing(result: dict[str, Any]) -> str:
 @powder_options
 @click.option("--cohesion-range", type=click.FloatRange(min=0), default=None,
               help="With explicit parameters: the gap (mm) over which cohesion acts.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the pour.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the pour.")
 @click.option("--png", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Heap picture (default: OUT/<name>.png).")
 @out_option("aor", "Folder of the heap picture.")
@@ -119,15 +121,19 @@ def aor(material: str | None, parameter_set: int, friction: float | None, cohesi
 
 def parse_targets(items: list[str]) -> dict[str, float]:
     """``["sand=28", …]`` → ``{"sand": 28.0, …}``; ``ValueError`` names a malformed item."""
-    targets = {}
+    targets: dict[str, float] = {}
     for item in items:
         name, sep, value = item.partition("=")
         try:
-            targets[name.strip()] = float(value)
+            aor = float(value)
         except ValueError:
             sep = ""
         if not sep or not name.strip():
             raise InputError(f"materials: {item!r} is not NAME=AOR (e.g. sand=28)")
+        name = checks.identifier(name.strip(), "materials")
+        if name in targets:
+            raise InputError(f"materials: {name!r} is given twice; give each powder once")
+        targets[name] = checks.number(aor, f"materials: {name}'s AoR", 0.0, 90.0, low_open=True, high_open=True)
     return targets
 
 
@@ -137,7 +143,7 @@ def parse_targets(items: list[str]) -> dict[str, float]:
               help="AoR tests of Bayesian optimisation each (default: the shipped library's budget).")
 @click.option("--k", "k", type=click.IntRange(min=1), default=7, show_default=True,
               help="Parameter sets kept per material.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the optimiser and the pours.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the optimiser and the pours.")
 @library_option()
 @JSON_OPTION
 def calibrate(targets: tuple[str, ...], budget: int, k: int, seed: int, library: Path | None, as_json: bool) -> None:
@@ -167,7 +173,7 @@ def calibrate(targets: tuple[str, ...], budget: int, k: int, seed: int, library:
 @click.argument("names", nargs=-1, metavar="[NAME...]")
 @click.option("--repeats", type=click.IntRange(min=1), default=3, show_default=True,
               help="AoR tests averaged per parameter set.")
-@click.option("--seed", type=int, default=20_000, show_default=True, help="First seed of the re-measurements.")
+@click.option("--seed", type=SEED, default=20_000, show_default=True, help="First seed of the re-measurements.")
 @library_option()
 @JSON_OPTION
 def check(names: tuple[str, ...], repeats: int, seed: int, library: Path | None, as_json: bool) -> int:

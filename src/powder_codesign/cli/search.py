@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from powder_codesign.cli.common import JSON_OPTION, emit, out_option, progress, progress_bar
+from powder_codesign.cli.common import JSON_OPTION, SEED, comma_names, emit, out_option, progress, progress_bar
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.search.config import PRESET_NAMES, SearchConfig, preset
 
@@ -22,7 +22,7 @@ def load_config(preset_name: str | None, config_file: Path | None) -> SearchConf
 
 SETTINGS_OPTION = click.option("--settings", "preset_name", type=click.Choice(PRESET_NAMES), default=None,
                                help="Search settings preset (default: paper; a --config file may name its own).")
-SEED_OPTION = click.option("--seed", type=int, default=None,
+SEED_OPTION = click.option("--seed", type=SEED, default=None,
                            help="Seed of the optimiser, the learner (seed … seed + n_seeds − 1) and the evaluations "
                                 "(default: the settings', 0).")
 CONFIG_OPTION = click.option("--config", "config_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
@@ -113,9 +113,8 @@ def grid_command(preset_name, config_file, designs, workers, scheduler, seed, re
     config = load_config(preset_name, config_file)
     changes = {k: v for k, v in (("workers", workers), ("seed", seed)) if v is not None}
     config = replace(config, **changes)
-    chosen = None
-    if designs:
-        chosen = [_design(name.strip()) for name in designs.split(",") if name.strip()]
+    names = comma_names(designs, "--designs", "design")
+    chosen = None if names is None else [_design(name) for name in names]
     summary = run_grid(config, out, designs=chosen, resume=resume, log=progress, scheduler=scheduler)
     summary.pop("results")
     emit(summary, as_json, lambda r: f"{r['designs']} designs, {r['episodes']} episodes; best {r['best']} "

@@ -12,6 +12,7 @@ import click
 
 from powder_codesign.cli.common import (
     JSON_OPTION,
+    SEED,
     design_options,
     emit,
     fidelity_option,
@@ -21,7 +22,7 @@ from powder_codesign.cli.common import (
     resolve_design,
     resolve_powder,
 )
-from powder_codesign.sim.rollout import DEFAULT_ACTIONS, parse_actions, rollout, summary
+from powder_codesign.sim.rollout import DEFAULT_ACTIONS, action_limits, parse_actions, rollout, summary
 from powder_codesign.utils.io import atomic_write_json, writable_folder
 
 DEFAULT_MATERIAL = "sand"
@@ -45,18 +46,22 @@ def _human(r: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+#: The largest incline and shake of a step (the help states them; :func:`check_actions` refuses more).
+_MOST = action_limits()
+
+
 @click.command()
 @design_options
 @powder_options
 @fidelity_option("low: training simulator; high: vial on a balance.")
 @click.option("--actions", default=_actions_text(DEFAULT_ACTIONS), show_default=True,
               help="Per step 'incline_deg,shake_mm', steps separated by ';' (within the arm's limits: "
-                   "at most 6.2° and 3.58 mm a step with the default timings).")
+                   f"at most {_MOST[0]:.3g}° and {_MOST[1]:.3g} mm a step with the default timings).")
 @click.option("--particles", type=int, default=None,
               help="Particles in the initial load (default: 90 % of the tool's measured capacity, a scoop).")
 @click.option("--frames-per-step", type=int, default=4, show_default=True,
               help="Instants recorded per step (1: only the ends of the steps, exactly as an episode).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the load and the balance noise.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the load and the balance noise.")
 @out_option("simulate", "Folder for rollout.gif, mass.csv, mass.png and summary.json.")
 @click.option("--gif/--no-gif", default=True, show_default=True, help="Write the animation.")
 @click.option("--fps", type=float, default=8.0, show_default=True, help="Frames per second of the animation.")

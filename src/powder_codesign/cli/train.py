@@ -13,6 +13,8 @@ import click
 
 from powder_codesign.cli.common import (
     JSON_OPTION,
+    SEED,
+    comma_names,
     design_options,
     emit,
     fidelity_option,
@@ -46,8 +48,8 @@ def task_from_options(materials: str | None, target_mg: float | None, load_mg: s
     fields: dict[str, Any] = {}
     if target_mg is not None:
         fields["target_mg"] = target_mg
-    if materials:
-        fields["materials"] = tuple(m.strip() for m in materials.split(",") if m.strip())
+    if materials is not None:
+        fields["materials"] = comma_names(materials, "--materials", "material")
     if load_mg:
         try:
             lo, hi = (float(v) for v in load_mg.split(","))
@@ -109,7 +111,7 @@ def env_options(func):
 
 @click.command("train")
 @design_options
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of networks and environment.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of networks and environment.")
 @click.option("--episodes", type=click.IntRange(min=1), default=330, show_default=True,
               help="Total training budget in episodes (a run resumes up to it).")
 @out_option("train", "Root folder of training runs (<out>/<design key>/seed-<n>).")
@@ -206,7 +208,7 @@ def baseline_gains(text: str, design: ToolDesign) -> tuple[ScriptedController, B
 @fidelity_option("Evaluation fidelity.")
 @click.option("--episodes-per-material", type=click.IntRange(min=1), default=10, show_default=True,
               help="Episodes E per material.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the evaluation episodes.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the evaluation episodes.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Folder for evaluation.json and errors.csv.")
 @env_options
@@ -236,10 +238,10 @@ def evaluate_command(run_folder, baseline, gains, preset, depth, width, spikes, 
         label, extra = "baseline", {"gains": controller.gains}
         if tuning is not None:
             label, base_task = f"baseline tuned in {gains}", TaskConfig.from_dict(tuning.task)
+    task = task_from_options(materials, target_mg, load_mg, base=base_task)
     if out is not None:
         writable_folder(out, "--out")
     progress(f"evaluating {label} on {design.key} ({fidelity} fidelity)")
-    task = task_from_options(materials, target_mg, load_mg, base=base_task)
     with progress_bar(episodes_per_material * len(task.materials), "episode", "evaluate") as bar:
         result = evaluate(controller, design, fidelity, episodes_per_material=episodes_per_material, seed=seed,
                           task=task, progress=lambda done: bar.update(done - bar.n))
@@ -264,7 +266,7 @@ def evaluate_command(run_folder, baseline, gains, preset, depth, width, spikes, 
               help="Gains scored: the untuned ones, then a scrambled Sobol sample of the search box.")
 @click.option("--episodes-per-material", type=click.IntRange(min=1), default=DEFAULT_EPISODES_PER_MATERIAL,
               show_default=True, help="Episodes per material scoring each candidate (the same for every one).")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+@click.option("--seed", type=SEED, default=0, show_default=True,
               help="Seed of the sample and of its episodes (never those of 'evaluate --seed', which stay held out).")
 @out_option("baseline", "Folder of tunings: <out>/<design key>.json, resumed when there with the same settings.")
 @fidelity_option("Tuning fidelity.")

@@ -10,7 +10,16 @@ import click
 
 from powder_codesign.analysis import validation
 from powder_codesign.analysis.bench import BenchTable
-from powder_codesign.cli.common import JSON_OPTION, emit, fidelity_option, out_option, progress, progress_bar
+from powder_codesign.cli.common import (
+    JSON_OPTION,
+    SEED,
+    comma_names,
+    emit,
+    fidelity_option,
+    out_option,
+    progress,
+    progress_bar,
+)
 from powder_codesign.cli.train import env_options, task_from_options
 from powder_codesign.env.task import DEFAULT_TARGET_MG, TaskConfig
 from powder_codesign.sim.config import Fidelity
@@ -23,8 +32,8 @@ BASELINE, TUNED, POLICIES = CONTROLLERS
 FILES = ("validation.json", "validation.csv", "validation.md", "validation.png")
 
 
-def _names(text: str | None) -> list[str] | None:
-    return None if text is None else [n.strip() for n in text.split(",") if n.strip()]
+def _list(names: tuple[str, ...] | None) -> list[str] | None:
+    return None if names is None else list(names)
 
 
 def _count(n: int, noun: str) -> str:
@@ -71,7 +80,7 @@ def _human(s: dict[str, Any]) -> str:
 @click.option("--episodes-per-material", type=click.IntRange(min=1), default=10, show_default=True,
               help="Episodes E per material.")
 @fidelity_option("Simulated fidelity (high: the bench's digital twin).", default=Fidelity.HIGH.value)
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the evaluation episodes.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the evaluation episodes.")
 @out_option("validate", f"Folder for {', '.join(FILES)}.")
 @env_options
 @JSON_OPTION
@@ -88,7 +97,8 @@ def validate_command(table_file, controller, gains_folder, runs_root, designs, e
         raise click.UsageError(f"--controller {POLICIES} needs --runs DIR, and --runs belongs to it alone")
     table = (BenchTable.shipped() if table_file is None
              else BenchTable.read(table_file))
-    table = table.select(_names(designs), _names(materials))
+    table = table.select(_list(comma_names(designs, "--designs", "design")),
+                         _list(comma_names(materials, "--materials", "material")))
     extra = {TUNED: {"folder": gains_folder, "name": "--gains"}, POLICIES: {"root": runs_root, "name": "--runs"}}
     choices = CONTROLLERS[controller](table, **extra.get(controller, {}))
     bench_task = TaskConfig(target_mg=table.target_mg or DEFAULT_TARGET_MG)

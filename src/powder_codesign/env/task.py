@@ -13,6 +13,7 @@ from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim.config import SimConfig
 from powder_codesign.sim.loading import DEFAULT_FILL, load_range, middle_load
 from powder_codesign.sim.materials import IN_DISTRIBUTION_AOR, IN_DISTRIBUTION_NAMES
+from powder_codesign.utils import checks
 from powder_codesign.utils.config import from_mapping
 
 IN_DISTRIBUTION = IN_DISTRIBUTION_NAMES
@@ -20,6 +21,8 @@ OUT_OF_DISTRIBUTION = ("sodium_bicarbonate", "pectin", "flour")
 assert len(IN_DISTRIBUTION) == len(IN_DISTRIBUTION_AOR)
 #: The default dose (mg): the one place it is stated (SPEC §3).
 DEFAULT_TARGET_MG = 15.0
+#: The doses a task (and an episode's ``reset(options={"target_mg": ...})``) may ask for (mg).
+TARGET_MG_BOUNDS = (0.1, 1000.0)
 
 
 def _range(value: float | Sequence[float], field_name: str, lo: float, hi: float) -> tuple[float, float]:
@@ -66,7 +69,7 @@ class TaskConfig:
     max_shake_mm: float = 3.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "target_mg", _range(self.target_mg, "target_mg", 0.1, 1000.0))
+        object.__setattr__(self, "target_mg", _range(self.target_mg, "target_mg", *TARGET_MG_BOUNDS))
         object.__setattr__(self, "fill", _range(self.fill, "fill", 0.01, 1.0))
         if self.load_mg is not None:
             object.__setattr__(self, "load_mg", _range(self.load_mg, "load_mg", 0.5, 5000.0))
@@ -79,6 +82,7 @@ class TaskConfig:
             raise InputError(f"materials: {self.materials!r} must be material names (non-empty strings)")
         if not self.materials:
             raise InputError("materials: at least one material is required")
+        checks.unique(self.materials, "materials", "material")
         if isinstance(self.steps, bool) or not (isinstance(self.steps, int) and self.steps >= 1):
             raise InputError(f"steps: {self.steps!r} must be an integer ≥ 1")
         for name in ("max_incline_deg", "max_shake_mm"):

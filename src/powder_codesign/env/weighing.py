@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from powder_codesign.env.task import TaskConfig
+from powder_codesign.env.task import TARGET_MG_BOUNDS, TaskConfig
 from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim import PowderSim
@@ -19,6 +19,7 @@ from powder_codesign.sim.library import MaterialLibrary
 from powder_codesign.sim.loading import load_settings, settled_bed
 from powder_codesign.sim.materials import Material, load_library
 from powder_codesign.sim.simulator import MAX_PITCH_DEG, StepResult
+from powder_codesign.utils import checks
 
 
 def _action(action: Any) -> np.ndarray:
@@ -34,6 +35,33 @@ def _action(action: Any) -> np.ndarray:
     if not np.isfinite(a).all():
         raise InputError(f"action: {a.tolist()!r} is not allowed; give {allowed}")
     return a
+
+
+#: The keys ``reset(options=...)`` takes, and their checks (those of the constructor's task for the target).
+RESET_OPTIONS = ("material", "parameter_set", "target_mg", "n_particles")
+
+
+def _reset_options(options: Any) -> dict[str, Any]:
+    """*options* of :meth:`PowderWeighingEnv.reset`, checked (a ``ValueError`` names the key)."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise InputError(f"options: {options!r} must be a dict with keys among {', '.join(RESET_OPTIONS)}")
+    unknown = sorted(map(str, set(options) - set(RESET_OPTIONS)))
+    if unknown:
+        raise InputError(f"options: {', '.join(unknown)} not known; allowed are {', '.join(RESET_OPTIONS)}")
+    checked = dict(options)
+    if options.get("material") is not None:
+        checked["material"] = checks.identifier(options["material"], "options['material']")
+    for key in ("parameter_set", "n_particles"):
+        if options.get(key) is not None:
+            checked[key] = checks.number(options[key], f"options[{key!r}]", 0 if key == "parameter_set" else 1,
+                                         integer=True)
+        else:
+            checked.pop(key, None)
+    if "target_mg" in options:
+        checked["target_mg"] = checks.number(options["target_mg"], "options['target_mg']", *TARGET_MG_BOUNDS)
+    return checked
 
 
 class PowderWeighingEnv(gym.Env):
@@ -110,10 +138,13 @@ class PowderWeighingEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Draw a material, a parameter set, a target and a load; start with the level, loaded tool.
 
-        ``options`` may fix ``material`` (name), ``parameter_set`` (index), ``target_mg`` or ``n_particles``.
+        ``options`` may fix ``material`` (name), ``parameter_set`` (index), ``target_mg`` or ``n_particles``;
+        they are checked as the constructor checks the task (:data:`RESET_OPTIONS`), other keys are refused.
         """
+        if seed is not None:
+            checks.seed(seed)
+        options = _reset_options(options)
         super().reset(seed=seed)
-        options = options or {}
         rng = self.np_random
         self.episode_rng_state = rng.bit_generator.state  # what this episode is drawn from (checkpoints keep it)
         name = options.get("material") or self.task.materials[int(rng.integers(len(self.task.materials)))]
@@ -121,7 +152,11 @@ class PowderWeighingEnv(gym.Env):
         if material is None:
             raise InputError(f"material: {name!r} is not in the library")
         index = options.get("parameter_set")
-        index = int(rng.integers(len(material.parameter_sets))) if index is None else int(index)
+        if index is None:
+            index = int(rng.integers(len(material.parameter_sets)))
+        elif index >= len(material.parameter_sets):
+            raise InputError(f"options['parameter_set']: {index} is not a parameter set of {name!r}; allowed are "
+                             f"0 … {len(material.parameter_sets) - 1}")
         lo, hi = self.task.target_mg  # type: ignore[misc]
         self.target = float(options.get("target_mg", rng.uniform(lo, hi) if hi > lo else lo))
         drawn = "n_particles" not in options

@@ -172,7 +172,9 @@ class ToolDesign:
 
     def sdf(self, points: np.ndarray, include_handle: bool = True) -> np.ndarray:
         """Signed distance (mm; negative inside the material) of tool-frame points of shape (n, 3)."""
-        return self.geometry.sdf(points, include_handle=include_handle)
+        from powder_codesign.utils import checks
+
+        return self.geometry.sdf(checks.points(points, "points"), include_handle=include_handle)
 
     def mesh(self, layer_height: float | None = space.PRINT_LAYER_HEIGHT, resolution: float = 0.15) -> trimesh.Trimesh:
         """Printable triangle mesh (mm) of bowl, spikes and handle, watertight and one body.

@@ -9,15 +9,19 @@ import numpy as np
 from powder_codesign.errors import InputError
 from powder_codesign.morphology.design import ToolDesign
 from powder_codesign.morphology.space import ARC_FRACTIONS
+from powder_codesign.utils import checks
 
 DEFAULT_WEIGHTS = (0.5, 0.3, 0.2)
 
 
 def check_weights(weights: Sequence[float]) -> np.ndarray:
     """Validate (α, β, γ): three non-negative numbers summing to 1."""
-    w = np.asarray(weights, dtype=float)
-    if w.shape != (3,):
-        raise InputError(f"weights: {tuple(weights)!r} must be three numbers (alpha, beta, gamma)")
+    try:
+        w = np.asarray(weights, dtype=float)
+    except (TypeError, ValueError):
+        w = np.zeros(0)
+    if w.shape != (3,) or not np.isfinite(w).all():
+        raise InputError(f"weights: {weights!r} must be three finite numbers (alpha, beta, gamma)")
     if np.any(w < 0) or abs(w.sum() - 1.0) > 1e-9:
         raise InputError(f"weights: {tuple(weights)!r} must be non-negative and sum to 1 (sum is {w.sum():g})")
     return w
@@ -43,6 +47,9 @@ def similarity_matrix(
 ) -> np.ndarray:
     """Matrix S[i, j] = S(designs[i], others[j]) (``others`` defaults to ``designs``)."""
     alpha, beta, gamma = check_weights(weights)
+    for name, group in (("designs", designs), ("others", others or ())):
+        for i, d in enumerate(group):
+            checks.of_type(d, ToolDesign, f"{name}[{i}]", " (e.g. ToolDesign.preset(name))")
     v1, r1, d1 = _features(designs)
     v2, r2, d2 = (v1, r1, d1) if others is None else _features(others)
     s_volume = _min_max(v1[:, None], v2[None, :])
@@ -54,4 +61,6 @@ def similarity_matrix(
 
 def similarity(a: ToolDesign, b: ToolDesign, weights: Sequence[float] = DEFAULT_WEIGHTS) -> float:
     """S(a, b) = α·S_V + β·S_R + γ·S_spikes ∈ [0, 1]; S(x, x) = 1 and S is symmetric."""
+    checks.of_type(a, ToolDesign, "a", " (e.g. ToolDesign.preset(name))")
+    checks.of_type(b, ToolDesign, "b", " (e.g. ToolDesign.preset(name))")
     return float(similarity_matrix([a], [b], weights)[0, 0])

@@ -17,6 +17,7 @@ from powder_codesign.errors import InputError
 from powder_codesign.morphology.similarity import check_weights
 from powder_codesign.sim.config import FIDELITY_NAMES, Fidelity, SimConfig
 from powder_codesign.train.settings import LearnerSettings
+from powder_codesign.utils import checks
 from powder_codesign.utils.config import read_file
 
 FIDELITIES = FIDELITY_NAMES
@@ -122,6 +123,7 @@ class SearchConfig:
         for name in ("b_min", "b_max", "eta", "n_seeds", "total_episodes", "eval_episodes", "workers",
                      "checkpoint_every", "min_trials", "retrain_after", "challengers", "grid_seeds"):
             _check_int(name, getattr(self, name), 2 if name == "eta" else 1)
+        checks.seed(self.seed, "seed", count=max(self.n_seeds, self.grid_seeds))
         for name in ("n_initial", "grid_budget"):
             if getattr(self, name) is not None:
                 _check_int(name, getattr(self, name), 1)

@@ -89,6 +89,15 @@ class MaterialLibrary(Mapping[str, Material]):
     version: int = LIBRARY_VERSION
     sources: Mapping[str, Path] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        if not all(isinstance(m, Material) for m in self.materials):
+            raise InputError(f"materials: {self.materials!r} must be Material objects")
+        names = [m.name for m in self.materials]
+        if len(set(names)) != len(names):
+            twice = next(n for n in names if names.count(n) > 1)
+            raise InputError(f"materials: {twice!r} is in {self.path or 'the library'} twice; a library holds each "
+                             f"name once (merge or rename them)")
+
     # ------------------------------------------------------------------------------ mapping
     def __getitem__(self, name: str) -> Material:
         for m in self.materials:

@@ -12,6 +12,7 @@ import numpy as np
 
 from powder_codesign.errors import InputError
 from powder_codesign.sim import kernels as K
+from powder_codesign.utils import checks
 
 DYNAMIC_RATIO = 0.8  # friction_dynamic = 0.8 · friction_static (and the same for the wall), as calibrated
 IN_DISTRIBUTION_NAMES = ("sand", "salt", "sugar", "semolina")  # assigned to these AoR in order (SPEC §2.1)
@@ -41,7 +42,7 @@ class ParticleParams:
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
+            if not (checks.is_number(value) and np.isfinite(value) and value >= 0):
                 raise InputError(f"{name}: {value!r} must be a finite number ≥ 0")
         if self.cohesion > 1:
             raise InputError(f"cohesion: {self.cohesion} must be in [0, 1]")
@@ -93,8 +94,15 @@ class Material:
     note: str = ""
 
     def __post_init__(self) -> None:
-        if not (10.0 <= float(self.aor_deg) <= 70.0):
+        checks.identifier(self.name, "name")
+        if not (checks.is_number(self.aor_deg) and 10.0 <= float(self.aor_deg) <= 70.0):
             raise InputError(f"aor_deg: {self.aor_deg!r} for {self.name!r} is outside the supported 10–70°")
+        for aor in self.measured_aor_deg:
+            checks.number(aor, f"measured_aor_deg of {self.name!r}", 0.0, 90.0)
+        if not isinstance(self.in_distribution, bool):
+            raise InputError(f"in_distribution: {self.in_distribution!r} for {self.name!r} must be true or false")
+        if not isinstance(self.note, str):
+            raise InputError(f"note: {self.note!r} for {self.name!r} must be a string")
         if len(self.measured_aor_deg) not in (0, len(self.parameter_sets)):
             raise InputError(f"measured_aor_deg: {len(self.measured_aor_deg)} values for "
                              f"{len(self.parameter_sets)} parameter sets")
@@ -109,10 +117,10 @@ class Material:
     def from_dict(cls, d: dict[str, Any]) -> Material:
         return cls(
             name=d["name"],
-            aor_deg=float(d["aor_deg"]),
+            aor_deg=d["aor_deg"],
             parameter_sets=tuple(ParticleParams(**p) for p in d.get("parameter_sets", [])),
-            measured_aor_deg=tuple(float(a) for a in d.get("measured_aor_deg", [])),
-            in_distribution=bool(d.get("in_distribution", True)),
+            measured_aor_deg=tuple(d.get("measured_aor_deg", [])),
+            in_distribution=d.get("in_distribution", True),
             note=d.get("note", ""),
         )
 

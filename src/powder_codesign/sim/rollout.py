@@ -54,14 +54,20 @@ def parse_actions(text: str) -> tuple[tuple[float, float], ...]:
     return check_actions(actions)
 
 
+def action_limits(timing: motion.MotionConfig | None = None) -> tuple[float, float]:
+    """The largest incline (degrees) and shake (mm) of one step: the primitives' ranges and, with *timing*
+    (default: :class:`~powder_codesign.sim.motion.MotionConfig`'s), the arm's limits."""
+    timing = timing or motion.MotionConfig()
+    return min(MAX_PITCH_DEG, timing.max_incline_deg()), min(MAX_SHAKE_MM, timing.max_shake_mm())
+
+
 def check_actions(actions: Sequence[Sequence[float]], timing: motion.MotionConfig | None = None
                   ) -> tuple[tuple[float, float], ...]:
     """*actions* as a tuple of (incline_deg, shake_mm), each within the primitives' ranges and, with the
     primitives' *timing* (default: :class:`~powder_codesign.sim.motion.MotionConfig`'s), the arm's limits:
     refused before anything is simulated."""
     timing = timing or motion.MotionConfig()
-    most_incline = min(MAX_PITCH_DEG, timing.max_incline_deg())
-    most_shake = min(MAX_SHAKE_MM, timing.max_shake_mm())
+    most_incline, most_shake = action_limits(timing)
     out = []
     for i, action in enumerate(actions):
         if len(action) != 2:

@@ -15,6 +15,7 @@ from powder_codesign.env.task import TaskConfig
 from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim.config import Fidelity
+from powder_codesign.utils import checks
 
 Controller = Callable[[np.ndarray], np.ndarray]
 
@@ -54,9 +55,13 @@ def evaluate(controller: Controller, design: ToolDesign | str, fidelity: str | F
         (``target_mg``, ``fill``, ``load_mg``), passed to ``gymnasium.make``.
     :param progress: called with the number of episodes finished after each episode.
     """
-    if episodes_per_material < 1:
-        raise InputError(f"episodes_per_material: {episodes_per_material} must be ≥ 1")
+    checks.number(episodes_per_material, "episodes_per_material", 1, integer=True)
+    checks.seed(seed)
+    if not callable(controller):
+        raise InputError(f"controller: {controller!r} must be a function of the observation")
     design = ToolDesign.preset(design) if isinstance(design, str) else design
+    if not isinstance(design, ToolDesign):
+        raise InputError(f"design: {design!r} must be a ToolDesign or a preset name")
     if materials is not None:
         env_kwargs["materials"] = list(materials)
     env = gym.make(ENV_ID, design=design, fidelity=fidelity, task=task, **env_kwargs)

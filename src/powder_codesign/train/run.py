@@ -37,6 +37,7 @@ from powder_codesign.train import checkpoint, resume
 from powder_codesign.train.checkpoint import CheckpointError
 from powder_codesign.train.settings import LearnerSettings
 from powder_codesign.train.validation import Validation
+from powder_codesign.utils import checks
 from powder_codesign.utils.lock import run_folder
 from powder_codesign.utils.log import stderr_log
 
@@ -119,7 +120,7 @@ class TrainingRun:
                  settings: LearnerSettings | None = None, checkpoint_every: int | None = None,
                  env_kwargs: dict[str, Any] | None = None):
         self.design = ToolDesign.preset(design) if isinstance(design, str) else design
-        self.seed = int(seed)
+        self.seed = checks.seed(seed)
         self.folder = Path(root) / self.design.key / f"seed-{self.seed}"
         self.fidelity = Fidelity.parse(fidelity)
         task_fields = {f.name for f in dataclasses.fields(TaskConfig)}

@@ -18,6 +18,12 @@ ALGORITHMS = ("sac", "tqc", "crossq")
 #: Settings that fix the networks' shape: a warm start copies networks across runs that share them.
 SHAPE_FIELDS = ("algorithm", "net_arch", "n_critics", "n_quantiles", "critic_dropout", "critic_layer_norm")
 
+#: The largest values the settings may take: beyond them a run diverges (a learning rate above 1 turns the
+#: networks to NaN within a few updates) or cannot be held in memory; they are input errors, not runs.
+UPPER_BOUNDS: dict[str, float] = {"learning_rate": 1.0, "ent_coef": 100.0, "net_arch": 4096, "batch_size": 65536,
+                                  "gradient_steps": 1000, "n_critics": 100, "n_quantiles": 1000, "n_envs": 64,
+                                  "torch_threads": 256}
+
 
 @dataclass(frozen=True)
 class LearnerSettings:
@@ -85,9 +91,11 @@ class LearnerSettings:
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
             raise InputError(f"algorithm: {self.algorithm!r} is not known; allowed are {', '.join(ALGORITHMS)}")
+        widest = UPPER_BOUNDS["net_arch"]
         if isinstance(self.net_arch, (str, bytes)) or not isinstance(self.net_arch, (list, tuple)) \
-                or not self.net_arch or not all(_is_int(n) and n >= 1 for n in self.net_arch):
-            raise InputError(f"net_arch: {self.net_arch!r} must be positive integer layer widths, e.g. (256, 256)")
+                or not self.net_arch or not all(_is_int(n) and 1 <= n <= widest for n in self.net_arch):
+            raise InputError(f"net_arch: {self.net_arch!r} must be integer layer widths in [1, {widest}], e.g. "
+                             "(256, 256)")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
         for name in ("batch_size", "gradient_steps", "torch_threads", "learning_starts_episodes", "n_quantiles",
                      "top_quantiles_to_drop", "n_critics", "n_envs", "demonstration_episodes", "validate_every",
@@ -95,12 +103,15 @@ class LearnerSettings:
             value = getattr(self, name)
             low = 0 if name in ("learning_starts_episodes", "top_quantiles_to_drop", "demonstration_episodes",
                                 "validate_every") else 1
-            if not (_is_int(value) and value >= low):
-                raise InputError(f"{name}: {value!r} must be an integer ≥ {low}")
+            high = UPPER_BOUNDS.get(name, math.inf)
+            if not (_is_int(value) and low <= value <= high):
+                raise InputError(f"{name}: {value!r} must be an integer ≥ {low}"
+                                 + ("" if high == math.inf else f" and ≤ {high}"))
         if self.top_quantiles_to_drop >= self.n_quantiles:
             raise InputError(f"top_quantiles_to_drop: {self.top_quantiles_to_drop} must be below n_quantiles "
                              f"({self.n_quantiles})")
-        for name, low, high in (("learning_rate", 0.0, math.inf), ("gamma", 0.0, 1.0), ("tau", 0.0, 1.0)):
+        for name, low, high in (("learning_rate", 0.0, UPPER_BOUNDS["learning_rate"]), ("gamma", 0.0, 1.0),
+                                ("tau", 0.0, 1.0)):
             value = getattr(self, name)
             if not (_is_number(value) and low < value <= high and math.isfinite(value)):
                 raise InputError(f"{name}: {value!r} must be a number in ({low:g}, {high:g}]")
@@ -122,8 +133,9 @@ class LearnerSettings:
             head, _, start = self.ent_coef.partition("_")
             if head != "auto" or (start and not _is_positive_number(start)):
                 raise InputError(f"ent_coef: {self.ent_coef!r} must be a positive number, 'auto' or 'auto_<start>'")
-        elif not (_is_number(self.ent_coef) and 0 < self.ent_coef < math.inf):
-            raise InputError(f"ent_coef: {self.ent_coef!r} must be a positive number, 'auto' or 'auto_<start>'")
+        elif not (_is_number(self.ent_coef) and 0 < self.ent_coef <= UPPER_BOUNDS["ent_coef"]):
+            raise InputError(f"ent_coef: {self.ent_coef!r} must be a positive number ≤ {UPPER_BOUNDS['ent_coef']:g}, "
+                             f"'auto' or 'auto_<start>'")
         if isinstance(self.target_entropy, str):
             if self.target_entropy != "auto":
                 raise InputError(f"target_entropy: {self.target_entropy!r} must be a finite number or 'auto'")
