@@ -30,3 +30,18 @@ def test_deploy_docs_state_the_tasks_action_scaling():
     shake = re.search(r"shake = \(a1 \+ 1\) / 2 × ([\d.]+) mm", text)
     assert incline and shake
     assert float(incline[1]) == task.max_incline_deg and float(shake[1]) == task.max_shake_mm
+
+
+def test_json_output_is_strict_json_without_nan_or_infinity(capsys):
+    import json
+    import math
+
+    from powder_codesign.cli.common import emit
+
+    emit({"a": math.nan, "b": [1.0, math.inf, {"c": -math.inf}], "d": (2.5,)}, True, str)
+
+    def refuse(name: str):
+        raise AssertionError(f"{name} in --json output")
+
+    assert json.loads(capsys.readouterr().out, parse_constant=refuse) == {"a": None, "b": [1.0, None, {"c": None}],
+                                                                          "d": [2.5]}

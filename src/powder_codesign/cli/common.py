@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import traceback
 from collections.abc import Callable
 from pathlib import Path
@@ -86,10 +87,22 @@ def progress_bar(total: int, unit: str, desc: str):
                 disable=verbosity() < 0 or not sys.stderr.isatty())
 
 
+def json_safe(value: Any) -> Any:
+    """*value* with every NaN or infinite number replaced by ``null``: ``--json`` prints strict JSON, which has
+    no NaN or Infinity (a missing value reads as ``null``)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value
+
+
 def emit(result: dict[str, Any], as_json: bool, human: Callable[[dict[str, Any]], str]) -> None:
     """Print *result* as one JSON object, or as the human-readable text *human* makes of it."""
     if as_json:
-        click.echo(json.dumps(result, sort_keys=True))
+        click.echo(json.dumps(json_safe(result), sort_keys=True, allow_nan=False))
     else:
         click.echo(human(result))
 
