@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import traceback
 from collections.abc import Callable
 from pathlib import Path
@@ -13,6 +14,41 @@ import click
 from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.morphology.space import parse_levels
+from powder_codesign.utils import checks
+
+
+class Seed(click.ParamType):
+    """A ``--seed``: :func:`powder_codesign.utils.checks.seed` (0 … 2³²−1), the check configs and the API use."""
+
+    name = "SEED"
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> int:
+        if checks.is_integer(value):
+            number = value
+        else:
+            try:
+                number = int(str(value).strip(), 10)
+            except ValueError:
+                self.fail(f"{value!r} is not an integer; allowed are 0 … {checks.MAX_SEED}", param, ctx)
+        try:
+            return checks.seed(number, "seed")
+        except InputError as error:
+            self.fail(str(error).removeprefix("seed: "), param, ctx)
+
+
+#: The type of every subcommand's ``--seed``.
+SEED = Seed()
+
+
+def comma_names(text: str | None, option: str, what: str = "name") -> tuple[str, ...] | None:
+    """A comma-separated list option (``--materials a,b``): ``None`` when not given; empty, with an empty
+    item or an item twice it is refused (never read as "all")."""
+    if text is None:
+        return None
+    try:
+        return checks.comma_list(text, option, what)
+    except InputError as error:
+        raise click.BadParameter(str(error).removeprefix(f"{option}: "), param_hint=option) from None
 
 
 def fidelity_option(help: str, default: str | None = "training") -> Callable[..., Any]:
@@ -51,10 +87,22 @@ def progress_bar(total: int, unit: str, desc: str):
                 disable=verbosity() < 0 or not sys.stderr.isatty())
 
 
+def json_safe(value: Any) -> Any:
+    """*value* with every NaN or infinite number replaced by ``null``: ``--json`` prints strict JSON, which has
+    no NaN or Infinity (a missing value reads as ``null``)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value
+
+
 def emit(result: dict[str, Any], as_json: bool, human: Callable[[dict[str, Any]], str]) -> None:
     """Print *result* as one JSON object, or as the human-readable text *human* makes of it."""
     if as_json:
-        click.echo(json.dumps(result, sort_keys=True))
+        click.echo(json.dumps(json_safe(result), sort_keys=True, allow_nan=False))
     else:
         click.echo(human(result))
 
