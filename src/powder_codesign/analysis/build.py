@@ -47,7 +47,7 @@ def report(run_dir: str | Path, out: str | Path | None = None, compare: Sequence
     ctx = S.Context(run, run.best(best), S.Writer(out), log)
     ctx.result.update(run=str(run.path), job=run.job, label=run.label, partial=bool(run.partial),
                       partial_reasons=list(run.partial), records=len(run.records))
-    sections = [S.overview(ctx), S.best_designs(ctx), S.against_standard(ctx),
+    sections = [S.overview(ctx), S.best_designs(ctx), S.against_standard(ctx), S.final_protocol(ctx),
                 S.animation(ctx, animation, animation_fidelity),
                 S.rankings(ctx), S.fidelity_gap(ctx), S.heatmaps(ctx), S.design_map(ctx), S.exploration(ctx, others),
                 S.learning(ctx), S.error_tables(ctx)]

@@ -158,6 +158,38 @@ def against_standard(ctx: Context) -> H.Section:
                                 w.figure("against-standard", data)))
 
 
+def final_protocol(ctx: Context) -> H.Section:
+    """The final protocol (``final.json``, ``powder-codesign final``): the top designs with more seeds against the
+    standard tool trained alike, per powder, with the paired test; empty (not shown) for a run without one."""
+    section = H.Section("The final protocol")
+    path = RunLayout(ctx.run.path).final
+    if not path.exists():
+        return section
+    f = read_json(path, "a final protocol")
+    s, w = f["settings"], ctx.writer
+    rows = [{"key": d["key"], "budget": d["budget"], "seeds": len(d["seeds"]), "error_mg": d["error_mg"],
+             "seed_sd_mg": d["seed_sd_mg"], "standard_mg": d["standard_mg"],
+             "standard_seed_sd_mg": d["standard_seed_sd_mg"], "change": d["change"], "p_value": d["p_value"],
+             "pairs": d["test"]["n"]} for d in f["designs"]]
+    t = Table("final", "The top designs against the standard tool", tuple(rows[0]), tuple(rows),
+              note=f"Seeds {s['seeds']} of each design and of the standard tool (trained alike), evaluated on the same "
+                   f"{s['fidelity']}-fidelity episodes, {s['episodes_per_material']} per powder and seed (seed "
+                   f"{s['seed']}); error: mean over seeds, sd: over seeds; p: paired two-sided t-test over every "
+                   f"episode.")
+    section.add(H.table(t, w.table(t)))
+    c = f["chosen"]
+    chosen = next(d for d in f["designs"] if d["key"] == c["key"])
+    per = [{"material": m, **row} for m, row in chosen["per_material"].items()]
+    t2 = Table("final_per_powder", f"Per powder: {c['key']} against the standard tool", tuple(per[0]), tuple(per),
+               note="Means over seeds, their sd over seeds, and the paired t-test over the powder's episodes.")
+    section.add(H.table(t2, w.table(t2)))
+    ctx.result["final"] = {"chosen": c["key"], "error_mg": chosen["error_mg"], "standard_mg": chosen["standard_mg"],
+                           "change": chosen["change"], "p_value": chosen["p_value"]}
+    return section.add(f"<p>Chosen: {H.esc(c['key'])}, its STL <code>{H.esc(Path(c['stl']).name)}</code> beside its "
+                       f"best seed's ({c['seed']}) policy <code>{H.esc(Path(c['onnx']).name)}</code> in "
+                       f"<code>final/chosen/</code>.</p>")
+
+
 def animation(ctx: Context, enabled: bool, fidelity: str) -> H.Section:
     """A GIF of one episode of the best design with its policy."""
     from powder_codesign.analysis.animation import rollout_animation

@@ -24,6 +24,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
                 "Evaluate a trained policy (or the scripted baseline): the error per material and L."),
     "export-policy": ("deploy", "export_policy_command",
                      "Export a trained policy's deterministic action to ONNX, checked against PyTorch."),
+    "final": ("final", "final_command",
+              "The final protocol: the top designs with more seeds against the standard tool, paired, per powder."),
     "grid": ("search", "grid_command", "Grid search: train every grid design with n seeds, evaluate both fidelities."),
     "materials": ("materials", "materials",
                  "Powders: list the calibrated library, run the angle-of-repose test, calibrate or check powders."),

@@ -143,8 +143,9 @@ def env_options(func):
 @JSON_OPTION
 def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, warm_start, warm_start_buffer,
                   checkpoint_every, learner_name, config, learner, materials, target_mg, load_mg, as_json) -> None:
-    """Train (or resume) a policy (SAC, TQC, CrossQ or DroQ; by default droq-g09) for one design and seed;
-    progress on stderr."""
+    """Train (or resume) a policy (SAC, TQC, CrossQ or DroQ) for one design and seed; progress on stderr.
+
+    The learner is droq-g09 unless told (--learner-name sac: the paper's SAC; --learner-config FILE)."""
     if warm_start_buffer and warm_start is None:
         raise click.UsageError("--warm-start-buffer needs --warm-start DIR")
     design = resolve_design(preset, depth, width, spikes)

@@ -9,6 +9,7 @@ a repeated call with the same settings returns it, and an interrupted one resume
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -53,9 +54,10 @@ def compare_with_standard(out: str | Path, config: SearchConfig, *, episodes_per
             return saved
     log(f"comparison: the standard tool trained {best_record.budget} episodes per seed, as the best design's "
         f"trials were; then both evaluated in {fidelity} fidelity, E = {episodes_per_material} per material")
-    standard_runs = _train_standard(layout, config, standard, best_record.budget)
+    standard_runs = train_like_a_cold_trial(layout, config, standard, best_record.budget, config.seeds,
+                                            layout.comparison_policies)
     rows = {}
-    for name, design, runs in (("best", best_record.tool, _policies(layout, config, best_record)),
+    for name, design, runs in (("best", best_record.tool, policies_of(layout, config, best_record)),
                                ("standard", standard, standard_runs)):
         rows[name] = _evaluate(runs, design, config, fidelity, episodes_per_material, settings["seed"])
         log(f"comparison: {name} ({design.key}) {rows[name]['error_mg']:.3f} mg")
@@ -66,18 +68,22 @@ def compare_with_standard(out: str | Path, config: SearchConfig, *, episodes_per
     return result
 
 
-def _train_standard(layout: RunLayout, config: SearchConfig, standard: ToolDesign, budget: int) -> list[TrainingRun]:
+def train_like_a_cold_trial(layout: RunLayout, config: SearchConfig, design: ToolDesign, budget: int,
+                            seeds: Sequence[int], root: Path, first: int = 0) -> list[TrainingRun]:
+    """Train (or resume) *design*'s runs of *seeds* under *root* to *budget* as a cold trial of the search would
+    be: from the run's base policy if it has one (the ``first + i``-th base seed in turn, its replay buffer
+    along), else from scratch, with the search's learner and task."""
     base = BasePolicies.read(layout.base) if config.base_policy is not None else None
     runs = []
-    for i, seed in enumerate(config.seeds):
-        run = training_run(config, layout.comparison_policies, standard, seed)
-        warm = base.run(base.nearest(standard, config.similarity_weights)[0], i) if base is not None else None
+    for i, seed in enumerate(seeds, first):
+        run = training_run(config, root, design, seed)
+        warm = base.run(base.nearest(design, config.similarity_weights)[0], i) if base is not None else None
         run.train(budget, warm_start=warm, progress=False, warm_start_buffer=warm is not None)
         runs.append(run)
     return runs
 
 
-def _policies(layout: RunLayout, config: SearchConfig, record: TrialRecord) -> list[TrainingRun]:
+def policies_of(layout: RunLayout, config: SearchConfig, record: TrialRecord) -> list[TrainingRun]:
     """The trained runs of *record*: its snapshot, or its lineage (which a best record never moved beyond)."""
     root = policy_path(layout.path, record.snapshot) if record.snapshot else layout.lineage(str(record.lineage))
     return [TrainingRun(root, record.tool, seed, fidelity=config.fidelity, task=config.task, settings=config.learner)

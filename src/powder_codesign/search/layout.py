@@ -16,6 +16,9 @@ the grid write through it; analysis reads through it.
     <run>/base/<key>/seed-<n>/            the base policies cold trials start from (a copy; settings' base_policy)
     <run>/comparison.json                 the best design against the standard tool (``demo``)
     <run>/comparison/<key>/seed-<n>/      the standard tool's training runs of that comparison
+    <run>/final.json                      the final protocol's result (``final``, SPEC §5.5)
+    <run>/final/<key>/seed-<n>/           its training runs (more seeds; the standard tool under b<budget>/)
+    <run>/final/evaluations/              each seed's evaluation; final/chosen/: the chosen STL and ONNX policy
     <run>/report/                         the report (index.html, report.json, figures, tables)
 """
 
@@ -99,6 +102,23 @@ class RunLayout:
     @property
     def comparison_policies(self) -> Path:
         return self.path / "comparison"
+
+    @property
+    def final(self) -> Path:
+        """The final protocol's result (:mod:`~powder_codesign.search.final`)."""
+        return self.path / "final.json"
+
+    @property
+    def final_policies(self) -> Path:
+        return self.path / "final"
+
+    @property
+    def final_evaluations(self) -> Path:
+        return self.path / "final" / "evaluations"
+
+    @property
+    def final_chosen(self) -> Path:
+        return self.path / "final" / "chosen"
 
     @property
     def report(self) -> Path:
