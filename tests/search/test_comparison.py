@@ -6,7 +6,7 @@ from dataclasses import replace
 
 from powder_codesign import ToolDesign
 from powder_codesign.search import Registry, run_search
-from powder_codesign.search.comparison import compare_with_standard
+from powder_codesign.search.comparison import compare_with_standard, paired_test
 from powder_codesign.search.layout import RunLayout
 from powder_codesign.train import TrainingRun, evaluate
 from powder_codesign.utils.io import read_json
@@ -30,6 +30,9 @@ def test_the_standard_tool_is_trained_like_the_best_and_scored_on_the_same_episo
     assert seed != config.seed  # held out from the search's evaluations
     assert set(result["best"]["errors"]) == set(result["standard"]["errors"]) == set(config.task.materials)
     assert result["improvement"] == 1 - result["best"]["error_mg"] / result["standard"]["error_mg"]
+    # the paired test pairs the two designs' errors of the same episodes (powder by powder, in episode order)
+    pairs = [[e for m in config.task.materials for e in result[name]["errors"][m]] for name in ("best", "standard")]
+    assert result["test"] == paired_test(*pairs) and result["test"]["n"] == 2 * len(config.task.materials)
     assert read_json(RunLayout(out).comparison, "a comparison") == result
     assert compare_with_standard(out, config, episodes_per_material=2, fidelity="low",
                                  log=lambda m: (_ for _ in ()).throw(AssertionError(m))) == result  # kept

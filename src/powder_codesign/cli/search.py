@@ -162,8 +162,12 @@ def human_demo(r: dict[str, Any]) -> str:
     c = r.get("comparison")
     if c:
         e = c["settings"]["episodes_per_material"]
+        from powder_codesign.search.comparison import format_p
+
+        test = c.get("test") or {}
         lines.append(f"on the same {c['settings']['fidelity']}-fidelity episodes ({e} per powder): best "
                      f"{c['best']['error_mg']:.3f} mg, standard tool {c['standard']['error_mg']:.3f} mg "
-                     f"({-100 * c['improvement']:+.0f} %)")
+                     f"({-100 * c['improvement']:+.0f} %; paired t-test over {test.get('n')} episodes: "
+                     f"p = {format_p(test.get('p_value'))})")
     lines.append(f"report: {r['report']}")
     return "\n".join(lines)

@@ -3,7 +3,8 @@
 The standard tool is trained as a cold trial of the search would be at the best design's budget (from the
 run's base policy if it has one, with the same learner, seeds and task), into ``<run>/comparison``; then
 both designs' policies are evaluated with one episode seed, held out from the search's evaluations, so
-every episode (powder, fill fraction, noise) is the same for both. ``comparison.json`` keeps the result;
+every episode (powder, fill fraction, noise) is the same for both, and a paired t-test compares them
+episode by episode (``test``). ``comparison.json`` keeps the result;
 a repeated call with the same settings returns it, and an interrupted one resumes the training.
 """
 
@@ -61,9 +62,12 @@ def compare_with_standard(out: str | Path, config: SearchConfig, *, episodes_per
                                ("standard", standard, standard_runs)):
         rows[name] = _evaluate(runs, design, config, fidelity, episodes_per_material, settings["seed"])
         log(f"comparison: {name} ({design.key}) {rows[name]['error_mg']:.3f} mg")
+    materials = list(rows["best"]["errors"])
+    pairs = [[e for m in materials for e in rows[name]["errors"][m]] for name in ("best", "standard")]
     result = {"settings": settings, **rows,
               "improvement": 1.0 - rows["best"]["error_mg"] / rows["standard"]["error_mg"]
-              if rows["standard"]["error_mg"] > 0 else None}
+              if rows["standard"]["error_mg"] > 0 else None,
+              "test": paired_test(*pairs)}
     atomic_write_json(layout.comparison, result)
     return result
 
@@ -88,6 +92,25 @@ def policies_of(layout: RunLayout, config: SearchConfig, record: TrialRecord) ->
     root = policy_path(layout.path, record.snapshot) if record.snapshot else layout.lineage(str(record.lineage))
     return [TrainingRun(root, record.tool, seed, fidelity=config.fidelity, task=config.task, settings=config.learner)
             for seed in record.seeds]
+
+
+def format_p(p: float | None) -> str:
+    """A p-value for people: three significant digits, or "–" where the test is undefined."""
+    return "–" if p is None else f"{p:.3g}"
+
+
+def paired_test(a: list[float], b: list[float]) -> dict[str, Any]:
+    """Two-sided paired t-test of *a* against *b* (the same episodes): n, mean difference a − b, t, p."""
+    from scipy import stats
+
+    x, y = np.asarray(a, float), np.asarray(b, float)
+    d = x - y
+    if len(d) < 2 or not np.any(d != d[0]):  # no spread of the differences: t is undefined
+        return {"n": len(d), "mean_difference_mg": float(d.mean()) if len(d) else None, "t": None,
+                "p_value": None}
+    t = stats.ttest_rel(x, y)
+    return {"n": len(d), "mean_difference_mg": float(d.mean()), "t": float(t.statistic),
+            "p_value": float(t.pvalue)}
 
 
 def _evaluate(runs: list[TrainingRun], design: ToolDesign, config: SearchConfig, fidelity: str, episodes: int,

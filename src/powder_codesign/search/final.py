@@ -18,11 +18,9 @@ import statistics
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
-from powder_codesign.search.comparison import policies_of, train_like_a_cold_trial
+from powder_codesign.search.comparison import format_p, paired_test, policies_of, train_like_a_cold_trial
 from powder_codesign.search.config import SearchConfig
 from powder_codesign.search.layout import RunLayout
 from powder_codesign.search.objective import evaluate_runs
@@ -79,11 +77,6 @@ def final_protocol(out: str | Path, config: SearchConfig, *, top: int = 3, more_
     return result
 
 
-def format_p(p: float | None) -> str:
-    """A p-value for people: three significant digits, or "–" where the test is undefined."""
-    return "–" if p is None else f"{p:.3g}"
-
-
 def _seeds(layout: RunLayout, runs: list[TrainingRun], design: ToolDesign, config: SearchConfig,
            settings: dict[str, Any], budget: int, log: Log) -> dict[int, dict[str, list[float]]]:
     """seed → material → the errors of its E episodes; each seed's evaluation kept (and reused) on disk."""
@@ -119,20 +112,6 @@ def _summary(per_seed: dict[int, dict[str, list[float]]]) -> dict[str, Any]:
 
 def _sd(values: list[float]) -> float | None:
     return statistics.stdev(values) if len(values) > 1 else None
-
-
-def paired_test(a: list[float], b: list[float]) -> dict[str, Any]:
-    """Two-sided paired t-test of *a* against *b* (the same episodes): n, mean difference a − b, t, p."""
-    from scipy import stats
-
-    x, y = np.asarray(a, float), np.asarray(b, float)
-    d = x - y
-    if len(d) < 2 or not np.any(d != d[0]):  # no spread of the differences: t is undefined
-        return {"n": len(d), "mean_difference_mg": float(d.mean()) if len(d) else None, "t": None,
-                "p_value": None}
-    t = stats.ttest_rel(x, y)
-    return {"n": len(d), "mean_difference_mg": float(d.mean()), "t": float(t.statistic),
-            "p_value": float(t.pvalue)}
 
 
 def _pairs(ours: dict[int, dict[str, list[float]]], theirs: dict[int, dict[str, list[float]]],
