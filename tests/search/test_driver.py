@@ -84,8 +84,8 @@ def test_a_trial_that_does_not_fit_is_held_back_and_a_smaller_one_asked_also_aft
     # b_min is 1 episode: the search spends its whole budget instead of stopping at the first misfit
     assert full["episodes_spent"] == 20 and "below the cheapest trial (1)" in full["stopped"]
 
-    after = sum(1 for *_, ask in reference if ask < first_held) + 1  # killed in the first trial after a misfit
-    fail_at_call(monkeypatch, "_train", after, KeyboardInterrupt())
+    # killed in the last trial: its replay tells records asked after the misfits, while counting them all spent
+    fail_at_call(monkeypatch, "_train", len(reference), KeyboardInterrupt())
     out = tmp_path / "killed"
     with pytest.raises(KeyboardInterrupt):
         run_search(config, out, log=lambda m: None)
@@ -93,3 +93,8 @@ def test_a_trial_that_does_not_fit_is_held_back_and_a_smaller_one_asked_also_aft
     resumed = run_search(config, out, resume=True, log=lambda m: None)
     assert [(r.key, r.budget, r.episodes, r.score, r.ask) for r in Registry(out)] == reference
     assert resumed["held_back"] == full["held_back"] and resumed["stopped"] == full["stopped"]
+    # a finished search resumed: its replay holds back the same asks (counting every record as spent, it never
+    # stops while records are left to tell) and trains nothing
+    fake.clear()
+    again = run_search(config, tmp_path / "full", resume=True, log=lambda m: None)
+    assert (again["held_back"], again["stopped"], len(fake)) == (full["held_back"], full["stopped"], 0)
