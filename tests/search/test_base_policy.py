@@ -15,6 +15,7 @@ from powder_codesign.search.base_policy import BasePolicies, import_base, shippe
 from powder_codesign.search.layout import RunLayout
 from powder_codesign.search.run import prepare_run
 from powder_codesign.train import LearnerSettings, TrainingRun
+from powder_codesign.train.named import DROQ_G09
 from tests.search.conftest import SALT, TINY_LEARNER
 
 #: No update in a trial's first two episodes: a one-episode trial's policy is exactly where it started.
@@ -88,8 +89,8 @@ def test_a_base_of_another_shape_is_refused_before_the_run_starts(tmp_path, tiny
 
 
 def test_a_base_must_be_shipped_or_a_folder(tmp_path, tiny):
-    with pytest.raises(ValueError, match=r"base_policy: 'nowhere' is neither a shipped policy \(droq-standard\) "
-                                         r"nor a folder of training runs"):
+    with pytest.raises(ValueError, match=r"base_policy: 'nowhere' is neither a shipped policy "
+                                         r"\(droq-g09-standard, droq-standard\) nor a folder of training runs"):
         prepare_run(tmp_path / "run", replace(tiny, base_policy="nowhere"), "search", False)
     with pytest.raises(ValueError, match="holds no training runs"):
         import_base(str(tmp_path), tmp_path / "copy", TINY_LEARNER)
@@ -97,12 +98,16 @@ def test_a_base_must_be_shipped_or_a_folder(tmp_path, tiny):
         replace(tiny, base_policy=3)
 
 
-def test_the_shipped_base_fits_the_demo_learner(tmp_path):
-    demo = preset("demo")
-    assert demo.base_policy in shipped_names()
+@pytest.mark.parametrize("name", ["demo", "scaled"])
+def test_the_shipped_base_fits_the_presets_learner(tmp_path, name):
+    demo = preset(name)
+    assert demo.base_policy == "droq-g09-standard" and demo.base_policy in shipped_names()
     import_base(demo.base_policy, tmp_path / "base", demo.learner)
     bases = BasePolicies.read(tmp_path / "base")
     standard = ToolDesign.preset("standard")
     assert [r.design.key for r in bases.runs] == [standard.key]
     assert bases.nearest(standard, demo.similarity_weights) == (standard.key, pytest.approx(1.0))
     assert bases.runs[0].episodes == 330 and bases.runs[0].settings.critic_layer_norm
+    # it was trained by the default learner, droq-g09 (the preset's learner is that without demonstrations)
+    assert bases.runs[0].settings == DROQ_G09 == replace(demo.learner, demonstration_episodes=10)
+    assert bases.runs[0].state()["validation"]["policy_episode"] > 0  # its policy: the re-validated pick

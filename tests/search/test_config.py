@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from powder_codesign.search import SearchConfig, preset
+from powder_codesign.train.named import DROQ_G09
 
 
 def test_presets():
@@ -13,8 +16,15 @@ def test_presets():
     assert paper.grid_warm_start and paper.rungs == (333, 1000, 3000)
     demo = preset("demo")
     assert demo.rungs == (1, 3, 9) and demo.use_similarity and demo.task == paper.task  # the paper's task
-    assert (demo.base_policy, demo.workers, demo.learner.critic_layer_norm) == ("droq-standard", 2, True)
-    with pytest.raises(ValueError, match=r"preset: 'fast'.*demo, paper"):
+    assert (demo.base_policy, demo.workers, demo.learner.critic_layer_norm) == ("droq-g09-standard", 2, True)
+    # every preset trains the measured best learner; those that start from the base without its demonstrations
+    assert paper.learner == DROQ_G09 == SearchConfig().learner and paper.base_policy is None
+    assert demo.learner == replace(DROQ_G09, demonstration_episodes=0)
+    scaled = preset("scaled")
+    assert (scaled.eta, scaled.n_seeds, scaled.rungs, scaled.total_episodes) == (3, 2, (30, 90, 270), 1260)
+    assert scaled.use_similarity and scaled.grid_warm_start and scaled.grid_episodes == 30
+    assert (scaled.learner, scaled.base_policy) == (demo.learner, "droq-g09-standard")
+    with pytest.raises(ValueError, match=r"preset: 'fast'.*demo, paper, scaled"):
         preset("fast")
 
 

@@ -1,7 +1,8 @@
 """Search configuration (SPEC §5): budgets, seeds, similarity, evaluation, environment and learner settings.
 
-Loaded from YAML or TOML; unknown keys are errors. Presets: ``demo`` (minutes on a laptop) and ``paper``
-(the paper's settings, §5.2).
+Loaded from YAML or TOML; unknown keys are errors. Presets: ``demo`` (minutes on a laptop), ``paper``
+(the paper's settings, §5.2) and ``scaled`` (the paper's protocol with budgets scaled to the learner, §5.4).
+Every preset trains the measured best learner (:data:`~powder_codesign.train.named.DEFAULT_LEARNER`).
 """
 
 from __future__ import annotations
@@ -16,13 +17,14 @@ from powder_codesign.env.task import IN_DISTRIBUTION, TaskConfig
 from powder_codesign.errors import InputError
 from powder_codesign.morphology.similarity import check_weights
 from powder_codesign.sim.config import FIDELITY_NAMES, Fidelity, SimConfig
+from powder_codesign.train.named import DROQ_G09, default_learner
 from powder_codesign.train.settings import LearnerSettings
 from powder_codesign.utils.config import read_file
 
 FIDELITIES = FIDELITY_NAMES
 #: Keys of files written before the task was one mapping: folded into ``task``.
 TASK_KEYS = ("target_mg", "load_mg", "materials")
-PRESET_NAMES = ("demo", "paper")
+PRESET_NAMES = ("demo", "paper", "scaled")
 # Fields that may change when a run is resumed (they do not change what a trial computes: a resumed training
 # run continues the same random streams, so the checkpoint interval does not change its episodes).
 RESUMABLE_FIELDS = frozenset({"total_episodes", "workers", "checkpoint_every"})
@@ -58,8 +60,8 @@ class SearchConfig:
     :param task: the weighing task every design is trained and evaluated on (:class:`TaskConfig`; in a
         file, a mapping of its fields: ``task: {target_mg: 15, materials: [sand, salt]}``; the older
         top-level ``target_mg``, ``load_mg`` and ``materials`` keys are read into it).
-    :param learner: the inner loop's algorithm and hyperparameters (:class:`LearnerSettings`; files written
-        before it was named so call it ``sac``).
+    :param learner: the inner loop's algorithm and hyperparameters (:class:`LearnerSettings`; default the
+        measured best, ``droq-g09``; files written before it was named so call it ``sac``).
     :param seed: seed of the optimiser (learner seeds are ``seed … seed + n_seeds − 1``, evaluations use it too).
     :param workers: trials in flight: 1 runs them one after another in this process, N > 1 on N local Dask
         worker processes (one thread each); with a Dask scheduler it must stay 1.
@@ -89,7 +91,7 @@ class SearchConfig:
     eval_episodes: int = 10
     fidelity: str = Fidelity.LOW.value
     task: TaskConfig = field(default_factory=TaskConfig)
-    learner: LearnerSettings = field(default_factory=LearnerSettings)
+    learner: LearnerSettings = field(default_factory=default_learner)
     seed: int = 0
     workers: int = 1
     checkpoint_every: int = 5
@@ -175,7 +177,7 @@ class SearchConfig:
 
     @classmethod
     def from_dict(cls, data: Any, section: str = "search") -> SearchConfig:
-        """From a plain mapping (a configuration file); ``preset: demo|paper`` starts from a preset."""
+        """From a plain mapping (a configuration file); ``preset: demo|paper|scaled`` starts from a preset."""
         if not isinstance(data, dict):
             raise InputError(f"{section}: expected a mapping, got {type(data).__name__}")
         data = dict(data)
@@ -233,22 +235,32 @@ def _check_int(name: str, value: Any, minimum: int) -> None:
         raise InputError(f"{name}: {value!r} must be an integer ≥ {minimum}")
 
 
-#: The demo's learner: DroQ (configs/learners/droq.yaml), the shape of its shipped base policy, without the
-#: demonstrations a cold run starts with (every demo trial starts from the base policy instead).
-DEMO_LEARNER = LearnerSettings(critic_dropout=0.01, critic_layer_norm=True, gradient_steps=10,
-                               learning_starts_episodes=0)
-#: The shipped base policy of the demo (``data/base_policies``): DroQ trained 330 episodes on the standard tool.
-DEMO_BASE_POLICY = "droq-standard"
+#: The shipped base policy of the demo and scaled presets (``data/base_policies``): ``droq-g09`` trained 330
+#: episodes on the standard tool.
+BASE_POLICY = "droq-g09-standard"
+#: The learner of the presets that start their trials from :data:`BASE_POLICY`: ``droq-g09``, the shape of the
+#: base, without the demonstrations a cold run starts with (every trial starts from the base or a donor instead).
+BASED_LEARNER = replace(DROQ_G09, demonstration_episodes=0)
+DEMO_LEARNER = BASED_LEARNER  # the name it had
+DEMO_BASE_POLICY = BASE_POLICY
 
 
 def preset(name: str) -> SearchConfig:
     """``demo``: similarity BOHB whose trials fine-tune the shipped base policy 1–9 episodes on the paper's
-    task, two trials at a time (about ten minutes on two cores); ``paper``: SPEC §5.2."""
+    task, two trials at a time (about ten minutes on two cores); ``paper``: SPEC §5.2 with the measured best
+    learner; ``scaled``: the paper's protocol (η = 3, two seeds, grid warm start, similarity warm starts,
+    resume on promotion) with rungs 30/90/270 episodes from the base policy, sized for about 2.5 h on two cores
+    (docs/search.md, "The scaled preset")."""
     if name == "paper":
         return SearchConfig()
     if name == "demo":
         return SearchConfig(b_min=1, b_max=9, eta=3, n_seeds=1, total_episodes=15, use_similarity=True,
-                            eval_episodes=1, learner=DEMO_LEARNER, base_policy=DEMO_BASE_POLICY, workers=2,
+                            eval_episodes=1, learner=BASED_LEARNER, base_policy=BASE_POLICY, workers=2,
                             checkpoint_every=3, min_trials=4, challengers=1000, n_initial=6,
                             grid_seeds=1, grid_fidelities=(Fidelity.LOW.value,), grid_warm_start=False)
+    if name == "scaled":
+        return SearchConfig(b_min=30, b_max=270, eta=3, n_seeds=2, total_episodes=1260, use_similarity=True,
+                            eval_episodes=5, learner=BASED_LEARNER, base_policy=BASE_POLICY, workers=2,
+                            checkpoint_every=10, min_trials=4, n_initial=9, grid_budget=30, grid_seeds=1,
+                            grid_fidelities=(Fidelity.LOW.value,), grid_warm_start=True)
     raise InputError(f"preset: {name!r} is not a search preset; allowed are {', '.join(PRESET_NAMES)}")
