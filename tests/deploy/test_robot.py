@@ -25,6 +25,7 @@ from powder_codesign.sim import PowderSim, fidelity_config
 from powder_codesign.sim.loading import brim_full_particles
 from powder_codesign.sim.motion import MotionConfig
 from powder_codesign.sim.rollout import default_particles
+from tests.sim.accounting import assert_masses_match_counts
 from tests.sim.conftest import FREE, loaded_sim
 
 pytestmark = pytest.mark.timeout(60)
@@ -293,9 +294,10 @@ def test_inclining_dispenses_powder(robot: SimulatedRobot) -> None:
     while robot.dispensed_mg == 0.0 and robot.pitch_deg < 45.0 - 1e-6:
         robot.incline(3.0)
     assert robot.dispensed_mg > 0
-    # what left the tool landed in the vial or missed it (counted in low fidelity too, SPEC §2.2)
-    assert robot.spilled_mg >= 0.0
-    assert robot.dispensed_mg + robot.spilled_mg + robot.in_tool_mg == pytest.approx(total)
+    # what left the tool landed in the vial or missed it (counted in low fidelity too, SPEC §2.2): the
+    # robot's masses are the particles counted from the state arrays, each departure's fall recomputed
+    counts = assert_masses_match_counts(robot.sim, robot.in_tool_mg, robot.dispensed_mg, robot.spilled_mg)
+    assert counts.in_vial > 0 and counts.in_tool + counts.in_vial + counts.spilled == N
 
 
 def test_shaking_dispenses_powder(robot: SimulatedRobot) -> None:
@@ -335,7 +337,8 @@ def test_from_design_builds_a_loaded_twin() -> None:
         twin.shake(3.0)
     # high fidelity: what left the tool landed in the vial or was spilled, and the balance has settled
     assert twin.dispensed_mg > 0
-    assert twin.dispensed_mg + twin.spilled_mg + twin.in_tool_mg == pytest.approx(N * 0.05)
+    counts = assert_masses_match_counts(twin.sim, twin.in_tool_mg, twin.dispensed_mg, twin.spilled_mg)
+    assert counts.in_tool + counts.in_vial + counts.spilled == N
     assert twin.last_result is not None
     assert twin.last_result.reading_mg == pytest.approx(twin.dispensed_mg, abs=0.3)
 

@@ -19,6 +19,7 @@ from powder_codesign.sim.rollout import CSV_FIELDS, parse_actions, rollout, summ
 from powder_codesign.sim.snapshot import Snapshot, tool_to_world
 from powder_codesign.viz.frames import FrameRenderer, gif_bytes, render_rgb
 from powder_codesign.viz.rollout import mass_plot_png, rollout_frames, write_rollout_gif
+from tests.sim.accounting import counted
 from tests.sim.conftest import FREE, loaded_sim, run_actions, tilt_to
 
 # feasible steps (3°, 3 mm: within the arm's limits, SPEC §2.2): 300 particles start to leave the micro-spoon at
@@ -85,9 +86,16 @@ def test_instants_within_steps_keep_the_physics_and_the_csv_matches_the_results(
     times = [p.time_s for p in ro.curve]
     assert times == sorted(times) and len(set(times)) == len(times)
     assert sum(p.phase == "during" for p in ro.curve) >= 3
-    total = 300 * ro.config.particle_mass_mg
-    for p in ro.curve:
-        assert p.in_tool_mg + p.dispensed_mg + p.spilled_mg == pytest.approx(total)
+    # every instant's masses are the particles counted from the state arrays of the same run, stepped here
+    # independently (each departure's fall recomputed), not the reported rest
+    sim = loaded_sim(n=300, fidelity="high", seed=1)
+    counts = [counted(sim)]
+    for incline, shake in TIP_DOWN:
+        sim.step(incline, shake, 3, lambda _shift: counts.append(counted(sim)))
+        counts.append(counted(sim))
+    m = ro.config.particle_mass_mg
+    assert [(p.in_tool_mg, p.dispensed_mg, p.spilled_mg) for p in ro.curve] == [
+        (c.in_tool * m, c.in_vial * m, c.spilled * m) for c in counts]
     rows = list(csv.DictReader(io.StringIO(ro.csv_text())))
     assert tuple(rows[0]) == CSV_FIELDS and len(rows) == len(ro.curve)
     ends = [r for r in rows if r["phase"] == "end"]

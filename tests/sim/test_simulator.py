@@ -10,6 +10,7 @@ from powder_codesign.env.task import TaskConfig
 from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config, load_library
 from powder_codesign.sim.loading import brim_full_particles, lattice_fill, overlap_stats, settled_bed
 from powder_codesign.sim.motion import MotionLimitError
+from tests.sim.accounting import assert_masses_match_counts
 from tests.sim.conftest import FREE, STICKY, loaded_sim, run_actions, tilt_to
 
 TILT_AND_SHAKE = [(3.0, 2.0)] * 10
@@ -53,13 +54,15 @@ def test_settled_beds_of_the_calibrated_powders_are_dense_without_deep_overlaps(
 
 
 def test_mass_is_conserved_at_every_step_in_both_fidelities():
+    # each particle's fate is counted from the state arrays (not from the reported spilled mass, which the
+    # code computes as the rest): in the tool, or gone with a departure row whose recomputed fall lands
+    # inside the vial's opening (dispensed) or outside it (spilled), and the three counts make the load
     for fidelity in ("low", "high"):
         sim = loaded_sim(n=500, fidelity=fidelity)
-        total = 500 * sim.config.particle_mass_mg
-        for result in run_actions(sim, [(3.0, 3.0)] * 7):
-            assert result.in_tool_mg + result.dispensed_mg + result.spilled_mg == pytest.approx(total)
-            assert result.spilled_mg > -1e-9
-        assert result.dispensed_mg > 0
+        for _ in range(7):
+            result = sim.step(3.0, 3.0)
+            counts = assert_masses_match_counts(sim, result.in_tool_mg, result.dispensed_mg, result.spilled_mg)
+        assert counts.in_vial > 0 and counts.spilled > 0 and counts.in_tool > 0  # all three fates occur
 
 
 def test_low_fidelity_counts_what_reaches_the_vial_and_reads_it_exactly():
