@@ -123,7 +123,7 @@ def test_verbosity_flags_are_accepted(flag, capsys):
     assert capsys.readouterr().out.startswith("{")
 
 
-def test_an_internal_error_is_exit_1_and_bad_input_exit_2(capsys, tmp_path):
+def test_bad_input_is_exit_2_not_an_internal_error(capsys, tmp_path):
     from powder_codesign.cli.common import run_cli
 
     assert run_cli(cli, ["design", "show", "--depth", "9"]) == 2
@@ -133,4 +133,31 @@ def test_an_internal_error_is_exit_1_and_bad_input_exit_2(capsys, tmp_path):
                       '"parameter_sets": [], "measured_aor_deg": []}]}')
     # a library powder without parameter sets: an input error, not a crash
     assert run_cli(cli, ["simulate", "--material", "x", "--library", str(broken), "--out", str(tmp_path)]) == 2
+    capsys.readouterr()
+
+
+def test_a_genuine_internal_error_is_exit_1_one_line_and_its_traceback_with_v(capsys, monkeypatch):
+    # a bug inside a command (not the user's input): the real entry point turns it into exit code 1 and
+    # one line naming the exception; -v puts its traceback above that line (cli/common.py run_cli)
+    from powder_codesign.cli import materials
+    from powder_codesign.cli.common import run_cli
+
+    def broken_rows(library):
+        raise RuntimeError("rows of the library could not be built")
+
+    monkeypatch.setattr(materials, "library_rows", broken_rows)
+    assert run_cli(cli, ["materials", "list", "--json"]) == 1
+    out, err = capsys.readouterr()
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert lines == ["powder-codesign: internal error: RuntimeError: rows of the library could not be built "
+                     "(a bug; rerun with -v for its traceback)"]
+    assert run_cli(cli, ["-v", "materials", "list", "--json"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0] == "Traceback (most recent call last):" and "in broken_rows" in "\n".join(err)
+    assert err[-1] == ("powder-codesign: internal error: RuntimeError: rows of the library could not be built "
+                       "(a bug; the traceback is above)")
+    assert sum(line.startswith("powder-codesign:") for line in err) == 1
+    monkeypatch.undo()
+    assert run_cli(cli, ["materials", "list", "--json"]) == 0  # and the verbosity is back to the default
     capsys.readouterr()
