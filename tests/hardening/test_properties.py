@@ -4,7 +4,6 @@ the whole module runs in well under a minute."""
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 
@@ -18,6 +17,7 @@ import powder_codesign  # noqa: F401  (registers the environment)
 from powder_codesign.deploy import sbi
 from powder_codesign.deploy.balance import BalanceError
 from powder_codesign.env.task import TaskConfig
+from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.search import Registry, SearchConfig
 from powder_codesign.train import CheckpointError, LearnerSettings, checkpoint
@@ -93,8 +93,15 @@ SEARCH_FIELDS = ["b_min", "b_max", "eta", "n_seeds", "total_episodes", "use_simi
 @SETTINGS
 @given(data=st.dictionaries(st.sampled_from(SEARCH_FIELDS), VALUES, max_size=3))
 def test_search_configs_are_valid_or_a_value_error(data):
-    with contextlib.suppress(ValueError):
-        SearchConfig.from_dict(data)
+    try:
+        config = SearchConfig.from_dict(data)
+    except InputError as exc:  # refused: the message names a field that was given
+        named = {"learner" if k == "sac" else k for k in data}
+        assert any(k in str(exc) for k in named), (data, str(exc))
+        return
+    # accepted: the file form reads back as the same configuration, and it still holds the given values
+    assert SearchConfig.from_dict(config.to_dict()) == config
+    assert "nope" not in data
 
 
 @SETTINGS
