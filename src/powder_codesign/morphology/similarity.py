@@ -14,16 +14,16 @@ from powder_codesign.utils import checks
 DEFAULT_WEIGHTS = (0.5, 0.3, 0.2)
 
 
-def check_weights(weights: Sequence[float]) -> np.ndarray:
-    """Validate (α, β, γ): three non-negative numbers summing to 1."""
+def check_weights(weights: Sequence[float], field: str = "weights") -> np.ndarray:
+    """Validate (α, β, γ): three non-negative numbers summing to 1; an error names *field*."""
     try:
         w = np.asarray(weights, dtype=float)
     except (TypeError, ValueError):
         w = np.zeros(0)
     if w.shape != (3,) or not np.isfinite(w).all():
-        raise InputError(f"weights: {weights!r} must be three finite numbers (alpha, beta, gamma)")
+        raise InputError(f"{field}: {weights!r} must be three finite numbers (alpha, beta, gamma)")
     if np.any(w < 0) or abs(w.sum() - 1.0) > 1e-9:
-        raise InputError(f"weights: {tuple(weights)!r} must be non-negative and sum to 1 (sum is {w.sum():g})")
+        raise InputError(f"{field}: {tuple(weights)!r} must be non-negative and sum to 1 (sum is {w.sum():g})")
     return w
 
 

@@ -136,7 +136,7 @@ class SearchConfig:
         for name in ("use_similarity", "grid_warm_start"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(f"{name}: {getattr(self, name)!r} is not a boolean; allowed are true, false")
-        check_weights(self.similarity_weights)
+        check_weights(self.similarity_weights, "similarity_weights")
         if self.base_policy is not None and not (isinstance(self.base_policy, str) and self.base_policy.strip()):
             raise InputError(f"base_policy: {self.base_policy!r} must be a shipped policy's name or a folder, "
                              f"or null (none)")
