@@ -1,10 +1,11 @@
 """The design effects the bench showed (issue 29), measured under each load model.
 
 For each load model, bowl size, spike ring and powder, the mass that 10 maximal feasible steps (5°, 3 mm)
-release from a 90 % load, on several parameter sets (beds), with the dose after every step:
+release from a load of *fill* (default 90 %) of the model's full load, on several parameter sets (beds), with
+the dose after every step:
 
-    python scripts/design_effects.py --out results/design-effects [--models capacity,bowl,scooped]
-        [--sizes 0.7,1.1,1.5] [--sets 0,1,2] [--fidelity low]
+    python scripts/design_effects.py --out results/design-effects [--models capacity,bowl]
+        [--sizes 0.7,1.1,1.5] [--sets 0,1,2] [--fill 0.9] [--fidelity low]
 
 Results are appended to ``rows.jsonl`` after every rollout (a rerun skips rows already there) and summed
 up in ``table.md``: per model, size and powder, the full ring's release against the open bowl's (mean over
@@ -27,17 +28,18 @@ from powder_codesign.sim.loading import LOAD_MODELS, load_particles, scoop
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS
 from powder_codesign.utils.io import atomic_write_text
 
-FILL = 0.9
+DEFAULT_FILL = 0.9
 POWDERS = ("sand", "salt", "sugar", "semolina")
 RINGS = ("full", "none")
 
 
-def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, fidelity: str) -> dict:
-    """10 maximal steps from a 90 % load of *model*: the dose after each step and what left the tool."""
+def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, fidelity: str,
+            fill: float = DEFAULT_FILL) -> dict:
+    """10 maximal steps from a load of *fill* of *model*'s: the dose after each step and what left the tool."""
     params = load_library()[material].parameter_sets[parameter_set]
     low = fidelity_config("low")
     full = load_particles(design, model)
-    n = max(1, round(FILL * full))
+    n = max(1, round(fill * full))
     sim = PowderSim(design, fidelity_config(fidelity), seed=0)
     sim.load(scoop(design, params, n, low)[:n], params)
     start = time.perf_counter()
@@ -53,13 +55,13 @@ def table(rows: list[dict]) -> str:
     """Per model, size and powder: full ring against no spikes (mean over the sets measured for both)."""
     by = {}
     for r in rows:
-        by.setdefault((r["model"], r["size"], r["material"], r["ring"]), []).append(r)
-    lines = ["| load model | size | powder | load full / none (mg) | released full / none (mg, mean ± sd over sets) "
-             "| full < none in | largest step full / none (mg) |", "|---|---|---|---|---|---|---|"]
-    for (model, size, material, ring), full in sorted(by.items()):
-        if ring != "full" or (model, size, material, "none") not in by:
+        by.setdefault((r["model"], r.get("fill", DEFAULT_FILL), r["size"], r["material"], r["ring"]), []).append(r)
+    lines = ["| load model | fill | size | powder | load full / none (mg) | released full / none (mg, mean ± sd "
+             "over sets) | full < none in | largest step full / none (mg) |", "|---|---|---|---|---|---|---|---|"]
+    for (model, fill, size, material, ring), full in sorted(by.items()):
+        if ring != "full" or (model, fill, size, material, "none") not in by:
             continue
-        none = {r["parameter_set"]: r for r in by[(model, size, material, "none")]}
+        none = {r["parameter_set"]: r for r in by[(model, fill, size, material, "none")]}
         pairs = [(f, none[f["parameter_set"]]) for f in full if f["parameter_set"] in none]
         if not pairs:
             continue
@@ -67,7 +69,8 @@ def table(rows: list[dict]) -> str:
         rn = np.array([p[1]["released_mg"] for p in pairs])
         step = [max(np.diff([0.0, *p[k]["doses_mg"]])) for k in (0, 1) for p in pairs]
         half = len(pairs)
-        lines.append(f"| {model} | {size} | {material} | {pairs[0][0]['load_mg']:.1f} / {pairs[0][1]['load_mg']:.1f} "
+        loads = f"{pairs[0][0]['load_mg']:.1f} / {pairs[0][1]['load_mg']:.1f}"
+        lines.append(f"| {model} | {fill:g} | {size} | {material} | {loads} "
                      f"| {rf.mean():.1f} ± {rf.std():.1f} / {rn.mean():.1f} ± {rn.std():.1f} | "
                      f"{int(np.sum(rf < rn))} of {half} | {np.mean(step[:half]):.1f} / {np.mean(step[half:]):.1f} |")
     return "\n".join(lines) + "\n"
@@ -80,27 +83,31 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--sizes", default="0.7,1.1,1.5", help="depth = width scales of the bowls compared")
     parser.add_argument("--sets", default="0,1,2", help="parameter sets (beds) per powder")
     parser.add_argument("--materials", default=",".join(POWDERS))
+    parser.add_argument("--fill", type=float, default=DEFAULT_FILL, help="the load as a fraction of the model's")
     parser.add_argument("--fidelity", default="low")
     args = parser.parse_args(argv)
     path = args.out / "rows.jsonl"
     args.out.mkdir(parents=True, exist_ok=True)
     rows = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
-    done = {(r["model"], r["size"], r["ring"], r["material"], r["parameter_set"], r["fidelity"]) for r in rows}
+    done = {(r["model"], r.get("fill", DEFAULT_FILL), r["size"], r["ring"], r["material"], r["parameter_set"],
+             r["fidelity"]) for r in rows}
     for size in args.sizes.split(","):
         for model in args.models.split(","):
             for material in args.materials.split(","):
                 for k in (int(s) for s in args.sets.split(",")):
                     for ring in RINGS:
-                        key = (model, size, ring, material, k, args.fidelity)
+                        key = (model, args.fill, size, ring, material, k, args.fidelity)
                         if key in done:
                             continue
                         design = ToolDesign.preset(f"grid-d{size}-w{size}-{ring}")
-                        row = {"model": model, "size": size, "ring": ring, "material": material, "parameter_set": k,
-                               "fidelity": args.fidelity, **run_one(design, material, k, model, args.fidelity)}
+                        row = {"model": model, "fill": args.fill, "size": size, "ring": ring, "material": material,
+                               "parameter_set": k, "fidelity": args.fidelity,
+                               **run_one(design, material, k, model, args.fidelity, args.fill)}
                         rows.append(row)
                         with path.open("a") as f:
                             f.write(json.dumps(row) + "\n")
-                        print(f"{model:8s} {size} {ring:4s} {material:8s} set {k}: load {row['load_mg']:6.1f} mg, "
+                        print(f"{model:8s} {args.fill:g} {size} {ring:4s} {material:8s} set {k}: "
+                              f"load {row['load_mg']:6.1f} mg, "
                               f"released {row['released_mg']:5.1f} mg ({row['wall_s']:.0f} s)", file=sys.stderr)
     atomic_write_text(args.out / "table.md", table(rows))
     print(table(rows))

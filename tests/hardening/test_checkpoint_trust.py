@@ -100,7 +100,8 @@ def test_a_hostile_model_zip_runs_no_code(capsys, run_copy, tmp_path):
     for args in (["export-policy", "--run", run_copy, "--out", tmp_path / "p.onnx"],
                  ["evaluate", "--run", run_copy, "--episodes-per-material", "1"],
                  ["train", "--preset", "config-6", "--episodes", "1", "--out", tmp_path / "other",
-                  "--materials", "salt", "--target-mg", "2", "--load-mg", "6,8", "--sac", "net_arch=16,16",
+                  "--materials", "salt", "--target-mg", "2", "--load-mg", "6,8", "--learner-name", "sac",
+                  "--sac", "net_arch=16,16",
                   "--sac", "batch_size=16", "--sac", "learning_starts_episodes=1", "--warm-start", run_copy]):
         code, _, err = cli_run(capsys, *args)
         assert code == 0, err
