@@ -7,6 +7,8 @@ import json
 
 import pytest
 
+from powder_codesign import ToolDesign
+from powder_codesign.errors import InputError
 from powder_codesign.search import Registry
 from powder_codesign.train import checkpoint
 from tests.analysis.handmade import add, search_folder
@@ -68,6 +70,20 @@ def test_a_nan_layer_height_is_refused(capsys, tmp_path):
                                "--out", tmp_path)
         assert "--layer-height" in one_line_error(code, err)
     assert not list(tmp_path.iterdir())
+
+
+def test_a_layer_taller_than_the_lowest_spike_is_refused_not_rounded_up(capsys, tmp_path):
+    """Before: --layer-height 2 rounded config-6's 1.5 mm spikes up to one 2 mm layer and said nothing."""
+    code, _, err = cli_run(capsys, "design", "export", "--preset", "config-6", "--layer-height", "2",
+                           "--out", tmp_path / "out")
+    message = one_line_error(code, err)
+    assert "layer_height" in message and "1.5 mm" in message
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+    with pytest.raises(InputError, match="layer_height"):
+        ToolDesign.preset("config-7").mesh(layer_height=0.8)  # its spikes are 0.7 mm
+    code, out, _ = cli_run(capsys, "design", "export", "--preset", "config-6", "--layer-height", "0.4",
+                           "--out", tmp_path / "ok", "--json")
+    assert code == 0 and json.loads(out)["printed_spike_heights_mm"] == [1.6] * 14  # 1.5 mm: four 0.4 mm layers
 
 
 def test_a_search_config_with_an_unknown_material_is_refused(capsys, tmp_path):

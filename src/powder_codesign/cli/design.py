@@ -10,6 +10,7 @@ import click
 
 from powder_codesign.cli.common import JSON_OPTION, design_options, emit, out_option, progress, resolve_design
 from powder_codesign.morphology import ToolDesign
+from powder_codesign.morphology.mesh import printed_spike_heights
 from powder_codesign.morphology.presets import PRESETS
 from powder_codesign.morphology.space import PRINT_LAYER_HEIGHT
 from powder_codesign.utils.io import atomic_write_json
@@ -67,6 +68,7 @@ def export_design(
     name = name or design.key
     info = describe(design)
     progress(f"exporting {design.key} to {out}/")
+    info["printed_spike_heights_mm"] = [round(float(h), 6) for h in printed_spike_heights(design, layer_height)]
     info["stl"] = str(design.to_stl(out / f"{name}.stl", layer_height=layer_height))
     info["png"] = str(design.render(out / f"{name}.png", title=f"{name} ({design.key})"))
     info["json"] = str(out / f"{name}.json")
@@ -82,7 +84,8 @@ def export_design(
     type=float,
     default=PRINT_LAYER_HEIGHT,
     show_default=True,
-    help="Round spike heights to this printer layer height in mm; 0 keeps them exact.",
+    help="Round spike heights to this printer layer height in mm (at most the lowest spike's; the JSON gives "
+         "the printed heights); 0 keeps them exact.",
 )
 @JSON_OPTION
 def export(

@@ -128,17 +128,29 @@ def _handle(geom: ToolGeometry) -> trimesh.Trimesh:
     return trimesh.creation.box(bounds=[[x0, -hy, z0], [x1, hy, z1]])
 
 
+def printed_spike_heights(design: ToolDesign, layer_height: float | None) -> np.ndarray:
+    """The 14 spike heights (mm) as printed on layers of *layer_height* (``None``: exact): each rounded to the
+    nearest layer. A layer taller than the lowest spike is refused, not silently rounded up to one layer."""
+    heights = design.spike_heights()
+    if layer_height is None:
+        return heights
+    if isinstance(layer_height, bool) or not isinstance(layer_height, (int, float)) or not 0 < layer_height < np.inf:
+        raise InputError(f"layer_height: {layer_height!r} must be a positive finite height (mm) or None")
+    standing = heights[heights > 0]
+    if len(standing) and layer_height > standing.min() + 1e-9:
+        raise InputError(f"layer_height: {layer_height:g} mm is taller than the lowest spike of {design.key} "
+                         f"({standing.min():.3g} mm), which could not be printed at its height; use at most "
+                         f"{standing.min():.3g} mm (or None / 0 for exact heights)")
+    return np.where(heights > 0, np.maximum(np.round(heights / layer_height), 1) * layer_height, 0.0)
+
+
 def build_mesh(
     design: ToolDesign, layer_height: float | None = 0.1, resolution: float = 0.15, include_handle: bool = True
 ) -> trimesh.Trimesh:
     """Watertight, single-body mesh of the tool in mm (see :meth:`ToolDesign.mesh`)."""
     if resolution <= 0:
         raise InputError(f"resolution: {resolution!r} must be a positive length in mm")
-    heights = design.spike_heights()
-    if layer_height is not None:
-        if not 0 < layer_height < np.inf:  # NaN would round every spike away
-            raise InputError(f"layer_height: {layer_height!r} must be a positive finite height (mm) or None")
-        heights = np.where(heights > 0, np.maximum(np.round(heights / layer_height), 1) * layer_height, 0.0)
+    heights = printed_spike_heights(design, layer_height)
     geom = ToolGeometry(design, heights=heights)
     phis = _rim_phis(geom, resolution)
     thetas = _meridian_thetas(geom, resolution)
