@@ -143,6 +143,7 @@ def test_smac_asks_the_same_trials_in_every_process(tmp_path):
 def test_a_replay_that_leaves_the_recorded_path_stays_within_the_budget(tmp_path, tiny, fake):
     config = replace(tiny, total_episodes=24, use_similarity=False)
     run_search(config, tmp_path, log=lambda m: None)
+    first = list(fake)  # what the first run trained: (key, start, target) per seed
     # other results than SMAC was told: the resumed SMAC models them and proposes other trials
     path = tmp_path / "trials.jsonl"
     lines = [json.loads(line) for line in path.read_text().splitlines()]
@@ -152,5 +153,8 @@ def test_a_replay_that_leaves_the_recorded_path_stays_within_the_budget(tmp_path
     fake.clear()
     resumed = run_search(config, tmp_path, resume=True, log=lambda m: None)
     assert resumed["replay"]["diverged"] > 0
-    assert resumed["episodes_spent"] <= 24  # the recorded trials' episodes are spent: none is spent twice
-    assert resumed["episodes_spent"] == sum(r.episodes_spent for r in Registry(tmp_path) if r.kind == "trial")
+    assert resumed["episodes_spent"] <= 24
+    # counted independently of the registry: the first run's trainings plus the resumed run's new ones, and no
+    # recorded training is run again (the recorded trials are replayed, not retrained: none is spent twice)
+    assert resumed["episodes_spent"] == sum(t - s for _, s, t in first) + sum(t - s for _, s, t in fake)
+    assert not set(first) & set(fake)
