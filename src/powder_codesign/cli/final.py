@@ -7,8 +7,9 @@ from typing import Any
 
 import click
 
-from powder_codesign.cli.common import JSON_OPTION, emit, progress
+from powder_codesign.cli.common import JSON_OPTION, emit, fidelity_option, progress
 from powder_codesign.cli.report import RUN_DIR
+from powder_codesign.sim.config import Fidelity
 
 
 def human_final(r: dict[str, Any]) -> str:
@@ -40,8 +41,7 @@ def human_final(r: dict[str, Any]) -> str:
               help="Seeds trained for each design beyond the search's own.")
 @click.option("--episodes-per-material", type=click.IntRange(min=1), default=10, show_default=True,
               help="Evaluation episodes E per powder and seed.")
-@click.option("--fidelity", type=click.Choice(["low", "high"]), default="high", show_default=True,
-              help="Evaluation fidelity.")
+@fidelity_option("Evaluation fidelity.", default=Fidelity.HIGH.value)
 @click.option("--report/--no-report", "with_report", default=True, show_default=True,
               help="Write the run's report afterwards (it shows the final protocol).")
 @JSON_OPTION
