@@ -28,6 +28,7 @@ from powder_codesign.sim.config import GRAVITY, SimConfig
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.particles import ParticleSystem
 from powder_codesign.sim.sdf_grid import SdfGrid, sample_sdf
+from powder_codesign.utils import checks
 
 
 @dataclass(frozen=True)
@@ -44,9 +45,7 @@ class Silo:
 
     def __post_init__(self) -> None:
         for name in ("radius", "height", "fill_height", "plate", "wall"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < 1e3:
-                raise InputError(f"{name}: {value!r} must be a positive number of mm below 1000")
+            checks.number(getattr(self, name), name, 0.0, 1e3, low_open=True, high_open=True)
         if self.fill_height > self.height:
             raise InputError(f"fill_height: {self.fill_height} must not exceed height {self.height}")
 
@@ -104,7 +103,7 @@ class Discharge:
 
     def flowing_at_end(self, tail_s: float = 0.1) -> bool:
         """Whether any particle left in the last *tail_s* of the run (a clogged orifice passes none)."""
-        return bool(len(self.exit_times_s)) and self.exit_times_s[-1] > self.duration_s - tail_s
+        return bool(len(self.exit_times_s)) and bool(self.exit_times_s[-1] > self.duration_s - tail_s)
 
     @property
     def discharged_fraction(self) -> float:
@@ -137,10 +136,7 @@ def discharge(params: ParticleParams, config: SimConfig, orifice_mm: float, silo
     *orifice_mm* and let it flow for *duration_s*; the time each particle passed the orifice is recorded."""
     silo = silo or Silo()
     d = 2.0 * config.radius_mm
-    if isinstance(orifice_mm, bool) or not isinstance(orifice_mm, (int, float)) \
-            or not 0 < orifice_mm < 2.0 * silo.radius - 2.0 * d:
-        raise InputError(f"orifice_mm: {orifice_mm!r} must be a number in (0, {2 * silo.radius - 2 * d:.2f}) mm: "
-                         f"narrower than the silo less two grains")
+    checks.number(orifice_mm, "orifice_mm", 0.0, 2.0 * silo.radius - 2.0 * d, low_open=True, high_open=True)
     start = time.perf_counter()
     body = {"body_a": silo.radius + silo.wall, "body_c": silo.plate}
     closed = ParticleSystem(silo_grid(silo, 0.0), config, **body)

@@ -14,6 +14,7 @@ from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim.config import Fidelity, SimConfig, fidelity_config
 from powder_codesign.sim.materials import ParticleParams
+from powder_codesign.utils import checks
 from powder_codesign.utils.io import atomic_write_bytes
 
 #: The initial load as a fraction of the tool's measured capacity: a scoop fills it 80–100 % (SPEC §3).
@@ -173,7 +174,6 @@ def settled_bed(design: ToolDesign, params: ParticleParams, n: int, config: SimC
     return positions
 
 
-
 #: A scooped bed is settled with this many more particles than its largest load (a settled bed may lose one
 #: or two over the rim: the lowest loads of a slightly larger bed are all still in the tool).
 SCOOP_SPARE = 0.03
@@ -185,8 +185,7 @@ def scoop(design: ToolDesign, params: ParticleParams, most: int, config: SimConf
     settled in the level tool (cached), its rows sorted from the lowest particle up. Its first *n* rows are
     a load of *n* particles at rest (the rest of the bed lay above them), so one bed serves every load of
     an episode's range: ``scoop(design, params, most)[:n]``."""
-    if isinstance(most, bool) or not isinstance(most, (int, np.integer)) or most < 1:
-        raise InputError(f"most: {most!r} must be an integer ≥ 1")
-    bed = settled_bed(design, params, int(most) + max(1, round(SCOOP_SPARE * most)), config or load_settings(),
+    most = int(checks.number(most, "most", 1, integer=True))
+    bed = settled_bed(design, params, most + max(1, round(SCOOP_SPARE * most)), config or load_settings(),
                       seed=seed)
     return bed[np.argsort(bed[:, 2], kind="stable")]
