@@ -6,6 +6,11 @@ the dose after every step:
 
     python scripts/design_effects.py --out results/design-effects [--models capacity,bowl]
         [--sizes 0.7,1.1,1.5] [--sets 0,1,2] [--fill 0.9] [--fidelity low]
+        [--wall-friction 0.36] [--shake-mm 0]
+
+``--wall-friction`` (static, against the tool; dynamic 0.8 × static) and ``--shake-mm`` (the retraction of
+every step; default 3) are the mechanism variants: each row records its variant, and the table compares
+like with like.
 
 Results are appended to ``rows.jsonl`` after every rollout (a rerun skips rows already there) and summed
 up in ``table.md``: per model, size and powder, the full ring's release against the open bowl's (mean over
@@ -18,6 +23,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,18 +31,31 @@ import numpy as np
 from powder_codesign import ToolDesign
 from powder_codesign.sim import PowderSim, fidelity_config, load_library
 from powder_codesign.sim.loading import LOAD_MODELS, load_particles, scoop
+from powder_codesign.sim.materials import DYNAMIC_RATIO
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS
 from powder_codesign.utils.io import atomic_write_text
 
 DEFAULT_FILL = 0.9
 POWDERS = ("sand", "salt", "sugar", "semolina")
 RINGS = ("full", "none")
+MAX_SHAKE_MM = DEFAULT_ACTIONS[0][1]
+
+
+def variant_name(wall_friction: float | None, shake_mm: float) -> str:
+    """The row's mechanism variant: ``default``, or what differs from it (``wall 0.36``, ``shake 0``)."""
+    parts = ([f"wall {wall_friction:g}"] if wall_friction is not None else []) + (
+        [f"shake {shake_mm:g}"] if shake_mm != MAX_SHAKE_MM else [])
+    return ", ".join(parts) or "default"
 
 
 def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, fidelity: str,
-            fill: float = DEFAULT_FILL) -> dict:
-    """10 maximal steps from a load of *fill* of *model*'s: the dose after each step and what left the tool."""
+            fill: float = DEFAULT_FILL, wall_friction: float | None = None, shake_mm: float = MAX_SHAKE_MM) -> dict:
+    """10 steps of 5° and *shake_mm* from a load of *fill* of *model*'s (with the parameter set's wall friction
+    replaced by *wall_friction* if given): the dose after each step and what left the tool."""
     params = load_library()[material].parameter_sets[parameter_set]
+    if wall_friction is not None:
+        params = replace(params, wall_friction_static=wall_friction,
+                         wall_friction_dynamic=DYNAMIC_RATIO * wall_friction)
     low = fidelity_config("low")
     full = load_particles(design, model)
     n = max(1, round(fill * full))
@@ -44,8 +63,8 @@ def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, f
     sim.load(scoop(design, params, n, low)[:n], params)
     start = time.perf_counter()
     doses = []
-    for incline, shake in DEFAULT_ACTIONS:
-        result = sim.step(incline, shake)
+    for incline, _ in DEFAULT_ACTIONS:
+        result = sim.step(incline, shake_mm)
         doses.append(result.dispensed_mg)
     return {"load_mg": n * low.particle_mass_mg, "doses_mg": doses,
             "released_mg": result.dispensed_mg + result.spilled_mg, "wall_s": time.perf_counter() - start}
@@ -55,13 +74,16 @@ def table(rows: list[dict]) -> str:
     """Per model, size and powder: full ring against no spikes (mean over the sets measured for both)."""
     by = {}
     for r in rows:
-        by.setdefault((r["model"], r.get("fill", DEFAULT_FILL), r["size"], r["material"], r["ring"]), []).append(r)
-    lines = ["| load model | fill | size | powder | load full / none (mg) | released full / none (mg, mean ± sd "
-             "over sets) | full < none in | largest step full / none (mg) |", "|---|---|---|---|---|---|---|---|"]
-    for (model, fill, size, material, ring), full in sorted(by.items()):
-        if ring != "full" or (model, fill, size, material, "none") not in by:
+        key = (r.get("variant", "default"), r["model"], r.get("fill", DEFAULT_FILL), r["size"], r["material"])
+        by.setdefault((*key, r["ring"]), []).append(r)
+    lines = ["| variant | load model | fill | size | powder | load full / none (mg) | released full / none "
+             "(mg, mean ± sd over sets) | full < none in | largest step full / none (mg) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for (*key, ring), full in sorted(by.items()):
+        variant, model, fill, size, material = key
+        if ring != "full" or (*key, "none") not in by:
             continue
-        none = {r["parameter_set"]: r for r in by[(model, fill, size, material, "none")]}
+        none = {r["parameter_set"]: r for r in by[(*key, "none")]}
         pairs = [(f, none[f["parameter_set"]]) for f in full if f["parameter_set"] in none]
         if not pairs:
             continue
@@ -70,7 +92,7 @@ def table(rows: list[dict]) -> str:
         step = [max(np.diff([0.0, *p[k]["doses_mg"]])) for k in (0, 1) for p in pairs]
         half = len(pairs)
         loads = f"{pairs[0][0]['load_mg']:.1f} / {pairs[0][1]['load_mg']:.1f}"
-        lines.append(f"| {model} | {fill:g} | {size} | {material} | {loads} "
+        lines.append(f"| {variant} | {model} | {fill:g} | {size} | {material} | {loads} "
                      f"| {rf.mean():.1f} ± {rf.std():.1f} / {rn.mean():.1f} ± {rn.std():.1f} | "
                      f"{int(np.sum(rf < rn))} of {half} | {np.mean(step[:half]):.1f} / {np.mean(step[half:]):.1f} |")
     return "\n".join(lines) + "\n"
@@ -85,28 +107,33 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--materials", default=",".join(POWDERS))
     parser.add_argument("--fill", type=float, default=DEFAULT_FILL, help="the load as a fraction of the model's")
     parser.add_argument("--fidelity", default="low")
+    parser.add_argument("--wall-friction", type=float, default=None,
+                        help="static friction against the tool for every set (default: each set's own)")
+    parser.add_argument("--shake-mm", type=float, default=MAX_SHAKE_MM, help="the shake of every step (mm)")
     args = parser.parse_args(argv)
+    variant = variant_name(args.wall_friction, args.shake_mm)
     path = args.out / "rows.jsonl"
     args.out.mkdir(parents=True, exist_ok=True)
     rows = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
-    done = {(r["model"], r.get("fill", DEFAULT_FILL), r["size"], r["ring"], r["material"], r["parameter_set"],
-             r["fidelity"]) for r in rows}
+    done = {(r.get("variant", "default"), r["model"], r.get("fill", DEFAULT_FILL), r["size"], r["ring"],
+             r["material"], r["parameter_set"], r["fidelity"]) for r in rows}
     for size in args.sizes.split(","):
         for model in args.models.split(","):
             for material in args.materials.split(","):
                 for k in (int(s) for s in args.sets.split(",")):
                     for ring in RINGS:
-                        key = (model, args.fill, size, ring, material, k, args.fidelity)
+                        key = (variant, model, args.fill, size, ring, material, k, args.fidelity)
                         if key in done:
                             continue
                         design = ToolDesign.preset(f"grid-d{size}-w{size}-{ring}")
-                        row = {"model": model, "fill": args.fill, "size": size, "ring": ring, "material": material,
-                               "parameter_set": k, "fidelity": args.fidelity,
-                               **run_one(design, material, k, model, args.fidelity, args.fill)}
+                        row = {"variant": variant, "model": model, "fill": args.fill, "size": size, "ring": ring,
+                               "material": material, "parameter_set": k, "fidelity": args.fidelity,
+                               **run_one(design, material, k, model, args.fidelity, args.fill,
+                                           args.wall_friction, args.shake_mm)}
                         rows.append(row)
                         with path.open("a") as f:
                             f.write(json.dumps(row) + "\n")
-                        print(f"{model:8s} {args.fill:g} {size} {ring:4s} {material:8s} set {k}: "
+                        print(f"{variant} {model:8s} {args.fill:g} {size} {ring:4s} {material:8s} set {k}: "
                               f"load {row['load_mg']:6.1f} mg, "
                               f"released {row['released_mg']:5.1f} mg ({row['wall_s']:.0f} s)", file=sys.stderr)
     atomic_write_text(args.out / "table.md", table(rows))

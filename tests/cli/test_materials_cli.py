@@ -53,6 +53,7 @@ def test_aor_errors_are_one_line_with_exit_2(capsys):
     assert code == 2
 
 
+@pytest.mark.slow
 def test_calibrate_merges_a_user_powder_into_a_library(capsys, tmp_path):
     path = tmp_path / "lib.json"
     code, out, err = run(capsys, "materials", "calibrate", "mine=30", "--budget", "2", "--k", "1", "--library",

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from powder_codesign.train import LearnerSettings
 
 
@@ -16,6 +18,7 @@ def run(*args: str, env=None) -> subprocess.CompletedProcess:
                           text=True, timeout=600, env=env)
 
 
+@pytest.mark.slow
 def test_train_then_resume_then_evaluate(tmp_path):
     env = dict(os.environ, POWDER_CODESIGN_CACHE=str(tmp_path / "cache"))
     common = ["--materials", "salt", "--target-mg", "2", "--load-mg", "6,8"]

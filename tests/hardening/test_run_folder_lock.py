@@ -126,6 +126,7 @@ def settings(tmp_path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_a_second_search_on_a_held_folder_is_refused_and_a_killed_holder_is_taken_over(tmp_path, settings, start):
     out, release = tmp_path / "run", tmp_path / "release"
     search = ["search", "--config", str(settings), "--no-grid", "--out", str(out)]

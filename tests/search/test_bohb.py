@@ -122,6 +122,7 @@ for _ in range(int(sys.argv[2])):
 """
 
 
+@pytest.mark.slow
 def test_smac_asks_the_same_trials_in_every_process(tmp_path):
     """A resume is a new process: with another string-hash salt SMAC must still propose the same trials."""
     import os

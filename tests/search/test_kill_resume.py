@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from powder_codesign.search import Registry
 from tests.killing import kill_at_random_moments
 
@@ -44,6 +46,7 @@ def _finish(proc: subprocess.Popen) -> None:
     assert proc.returncode == 0, err[-3000:]
 
 
+@pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume_loses_and_repeats_nothing(tmp_path):
     reference_dir = tmp_path / "reference"
     _finish(_search(reference_dir, "1"))

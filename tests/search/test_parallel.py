@@ -77,6 +77,7 @@ def interrupted(tmp_path_factory) -> SimpleNamespace:
                            summary=json.loads(resumed.stdout), after=_trials(out), stderr=resumed.stderr)
 
 
+@pytest.mark.slow
 def test_a_killed_worker_costs_only_its_trial(interrupted):
     crashed = [r for r in interrupted.after if r.status == "crashed"]
     assert [r.key for r in crashed] == [interrupted.killed_key]
@@ -88,6 +89,7 @@ def test_a_killed_worker_costs_only_its_trial(interrupted):
     assert any(r.told_after > r.ask for r in interrupted.after)  # trials ran side by side: asks ahead of results
 
 
+@pytest.mark.slow
 def test_resume_after_the_main_process_is_killed(interrupted):
     before, after, summary = interrupted.before, interrupted.after, interrupted.summary
     assert 3 <= len(before) < len(after)  # the kill left trials in flight; they ran again after the resume

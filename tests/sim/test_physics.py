@@ -120,6 +120,7 @@ def test_without_shaking_sand_pours_from_a_full_tool_before_45_degrees_and_befor
     assert sand < _pour_onset_deg("semolina")
 
 
+@pytest.mark.slow
 def test_spikes_at_the_tip_hold_back_powder_that_an_open_tip_releases():
     # the same bowl (1.1 × 1.1); the walled tool even carries more powder (its capacity is larger). The
     # walled tool releases about half as much: 0.47–0.51 of the open tip's over four settled beds (with and

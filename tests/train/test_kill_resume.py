@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from powder_codesign.train import TrainingRun, checkpoint
 from tests.killing import kill_at_random_moments
@@ -54,6 +55,7 @@ def _buffer(run: TrainingRun) -> dict[str, np.ndarray]:
         return {k: data[k] for k in data.files}
 
 
+@pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume_repeats_the_uninterrupted_episodes(tmp_path):
     reference_root = tmp_path / "reference"
     _finish(_train(reference_root))

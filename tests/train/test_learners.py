@@ -49,6 +49,7 @@ def test_the_algorithms_build_their_own_critics(tmp_path):
     assert type(run._new_model(run.make_env())).__name__ == "CrossQ"
 
 
+@pytest.mark.slow
 def test_two_environments_in_subprocesses_are_reproducible_and_resume(tmp_path):
     settings = LearnerSettings(n_envs=2, **TINY)
     whole = TrainingRun(tmp_path / "whole", "standard", seed=5, task=SMALL, settings=settings)
