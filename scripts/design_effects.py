@@ -6,15 +6,17 @@ the dose after every step:
 
     python scripts/design_effects.py --out results/design-effects [--models capacity,bowl]
         [--sizes 0.7,1.1,1.5] [--sets 0,1,2] [--fill 0.9] [--fidelity low]
-        [--wall-friction 0.36] [--shake-mm 0]
+        [--wall-friction 0.36] [--shake-mm 0] [--library FILE]
 
-``--wall-friction`` (static, against the tool; dynamic 0.8 × static) and ``--shake-mm`` (the retraction of
-every step; default 3) are the mechanism variants: each row records its variant, and the table compares
-like with like.
+``--wall-friction`` (static, against the tool; dynamic 0.8 × static), ``--shake-mm`` (the retraction of
+every step; default 3) and ``--library`` (powders calibrated at other solver settings, which the rollouts
+then use, e.g. without shock propagation) are the mechanism variants: each row records its variant, and
+the table compares like with like.
 
-Results are appended to ``rows.jsonl`` after every rollout (a rerun skips rows already there) and summed
-up in ``table.md``: per model, size and powder, the full ring's release against the open bowl's (mean over
-sets), and the largest per-step increment. Progress goes to stderr.
+Results are appended to ``rows.jsonl`` after every rollout (one line per write, so runs of different
+variants may share a folder; a rerun skips rows already there) and summed up in ``table.md``: per model,
+size and powder, the full ring's release against the open bowl's (mean over sets), and the largest
+per-step increment. Progress goes to stderr.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from powder_codesign import ToolDesign
-from powder_codesign.sim import PowderSim, fidelity_config, load_library
+from powder_codesign.sim import PowderSim, SimConfig, fidelity_config, load_library
+from powder_codesign.sim.library import CALIBRATION_FIELDS, MaterialLibrary
 from powder_codesign.sim.loading import LOAD_MODELS, load_particles, scoop
 from powder_codesign.sim.materials import DYNAMIC_RATIO
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS
@@ -41,25 +44,34 @@ RINGS = ("full", "none")
 MAX_SHAKE_MM = DEFAULT_ACTIONS[0][1]
 
 
-def variant_name(wall_friction: float | None, shake_mm: float) -> str:
-    """The row's mechanism variant: ``default``, or what differs from it (``wall 0.36``, ``shake 0``)."""
+def variant_name(wall_friction: float | None, shake_mm: float, library: Path | None = None) -> str:
+    """The row's mechanism variant: ``default``, or what differs from it (``wall 0.36``, ``shake 0``, the
+    library file's name)."""
     parts = ([f"wall {wall_friction:g}"] if wall_friction is not None else []) + (
-        [f"shake {shake_mm:g}"] if shake_mm != MAX_SHAKE_MM else [])
+        [f"shake {shake_mm:g}"] if shake_mm != MAX_SHAKE_MM else []) + ([library.stem] if library else [])
     return ", ".join(parts) or "default"
 
 
+def solver_settings(fidelity: str, library: MaterialLibrary) -> SimConfig:
+    """The *fidelity*'s settings with the solver fields *library* was calibrated at."""
+    return fidelity_config(fidelity).replace(**{f: getattr(library.settings, f) for f in CALIBRATION_FIELDS})
+
+
 def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, fidelity: str,
-            fill: float = DEFAULT_FILL, wall_friction: float | None = None, shake_mm: float = MAX_SHAKE_MM) -> dict:
+            fill: float = DEFAULT_FILL, wall_friction: float | None = None, shake_mm: float = MAX_SHAKE_MM,
+            library: MaterialLibrary | None = None) -> dict:
     """10 steps of 5° and *shake_mm* from a load of *fill* of *model*'s (with the parameter set's wall friction
-    replaced by *wall_friction* if given): the dose after each step and what left the tool."""
-    params = load_library()[material].parameter_sets[parameter_set]
+    replaced by *wall_friction* if given), *library*'s powder at its solver settings (default: the shipped
+    library): the dose after each step and what left the tool."""
+    library = library or load_library()
+    params = library[material].parameter_sets[parameter_set]
     if wall_friction is not None:
         params = replace(params, wall_friction_static=wall_friction,
                          wall_friction_dynamic=DYNAMIC_RATIO * wall_friction)
-    low = fidelity_config("low")
+    low = solver_settings("low", library)
     full = load_particles(design, model)
     n = max(1, round(fill * full))
-    sim = PowderSim(design, fidelity_config(fidelity), seed=0)
+    sim = PowderSim(design, solver_settings(fidelity, library), seed=0)
     sim.load(scoop(design, params, n, low)[:n], params)
     start = time.perf_counter()
     doses = []
@@ -110,8 +122,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--wall-friction", type=float, default=None,
                         help="static friction against the tool for every set (default: each set's own)")
     parser.add_argument("--shake-mm", type=float, default=MAX_SHAKE_MM, help="the shake of every step (mm)")
+    parser.add_argument("--library", type=Path, default=None,
+                        help="a material library file (its powders at its solver settings; default: the shipped)")
     args = parser.parse_args(argv)
-    variant = variant_name(args.wall_friction, args.shake_mm)
+    variant = variant_name(args.wall_friction, args.shake_mm, args.library)
+    library = load_library(args.library) if args.library else None
     path = args.out / "rows.jsonl"
     args.out.mkdir(parents=True, exist_ok=True)
     rows = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
@@ -129,13 +144,14 @@ def main(argv: list[str] | None = None) -> None:
                         row = {"variant": variant, "model": model, "fill": args.fill, "size": size, "ring": ring,
                                "material": material, "parameter_set": k, "fidelity": args.fidelity,
                                **run_one(design, material, k, model, args.fidelity, args.fill,
-                                           args.wall_friction, args.shake_mm)}
+                                           args.wall_friction, args.shake_mm, library)}
                         rows.append(row)
                         with path.open("a") as f:
                             f.write(json.dumps(row) + "\n")
                         print(f"{variant} {model:8s} {args.fill:g} {size} {ring:4s} {material:8s} set {k}: "
                               f"load {row['load_mg']:6.1f} mg, "
                               f"released {row['released_mg']:5.1f} mg ({row['wall_s']:.0f} s)", file=sys.stderr)
+    rows = [json.loads(line) for line in path.read_text().splitlines()]  # with rows other runs appended meanwhile
     atomic_write_text(args.out / "table.md", table(rows))
     print(table(rows))
 
