@@ -13,7 +13,7 @@ OUT/results.csv is the run's table.
 
     .venv/bin/python scripts/reproduce.py table1 [--out results/reproduction/table1-policies] \\
         [--runs runs/reproduction/table1] [--episodes 20] [--episodes-per-material 3] [--workers 2] \\
-        [--base droq-standard] [--seed 0]
+        [--base droq-g09-standard] [--seed 0]
 
 ``table1`` — the twin against the real bench with trained policies (paper Table I). The standard tool and
 Config 1–9, the designs the paper weighed on its bench, each start from the shipped base policy (its
@@ -394,7 +394,7 @@ def main() -> None:
     t1.add_argument("--episodes", type=int, default=20, help="fine-tuning episodes per design")
     t1.add_argument("--episodes-per-material", type=int, default=3)
     t1.add_argument("--workers", type=int, default=2, help="designs trained at a time (one process each)")
-    t1.add_argument("--base", default="droq-standard", help="a shipped base policy or a folder of runs")
+    t1.add_argument("--base", default="droq-g09-standard", help="a shipped base policy or a folder of runs")
     t1.add_argument("--seed", type=int, default=0, help="seed of the trainings and of the validation episodes")
     g = sub.add_parser("grid", help="the 27 grid designs in both fidelities: heat maps, rankings, findings")
     g.add_argument("--out", default="results/reproduction/grid")
