@@ -40,7 +40,7 @@ def test_search_stops_at_the_episode_budget_and_resumes_after_a_kill(tmp_path, t
     assert len(_trials(out)) == 5
     with pytest.raises(ValueError, match="already holds a search run; pass --resume"):
         run_search(config, out, log=lambda m: None)
-    with pytest.raises(ValueError, match="settings eta differ"):
+    with pytest.raises(ValueError, match=r"settings differ .*\(eta \d+ -> 2\)"):
         run_search(replace(config, eta=2), out, resume=True, log=lambda m: None)
     fake.clear()
     resumed = run_search(config, out, resume=True, log=lambda m: None)

@@ -23,6 +23,7 @@ from powder_codesign.cli.common import (
     resolve_powder,
 )
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS, action_limits, parse_actions, rollout, summary
+from powder_codesign.sim.simulator import MAX_PITCH_DEG
 from powder_codesign.utils.io import atomic_write_json, writable_folder
 
 DEFAULT_MATERIAL = "sand"
@@ -38,7 +39,9 @@ def _human(r: dict[str, Any]) -> str:
              f"{r['load_mg']:g} mg), {r['fidelity']} fidelity"]
     for i, s in enumerate(r["steps"], start=1):
         lines.append(f"step {i:>2}     pitch {s['pitch_deg']:5.1f}°  dispensed {s['dispensed_mg']:6.2f} mg  "
-                     f"reading {s['reading_mg']:6.2f} mg  spilled {s['spilled_mg']:5.2f} mg  t {s['time_s']:5.2f} s")
+                     f"reading {s['reading_mg']:6.2f} mg  spilled {s['spilled_mg']:5.2f} mg  t {s['time_s']:5.2f} s"
+                     + (f"  (clamped: {s['clamped_deg']:+g}° of the incline not applied, the pitch is kept in "
+                        f"[0°, {MAX_PITCH_DEG:g}°])" if s["clamped_deg"] else ""))
     lines.append(f"motion      peaks {r['peak_acceleration_m_s2']:.2f} m/s², {r['peak_jerk_m_s3']:.0f} m/s³, "
                  f"{r['peak_angular_acceleration_rad_s2']:.1f} rad/s² (within the arm's limits)")
     for kind, path in r["files"].items():
@@ -91,8 +94,9 @@ def simulate(preset: str | None, depth: float | None, width: float | None, spike
     clock = time.perf_counter()
 
     def on_step(i: int, result) -> None:
-        progress(f"step {i}/{len(steps)}: pitch {result.pitch_deg:.1f}°, dispensed {result.dispensed_mg:.2f} mg, "
-                 f"reading {result.reading_mg:.2f} mg ({time.perf_counter() - clock:.1f} s)")
+        clamped = f" (clamped at {result.pitch_deg:g}°)" if result.pitch_clamped else ""
+        progress(f"step {i}/{len(steps)}: pitch {result.pitch_deg:.1f}°{clamped}, dispensed {result.dispensed_mg:.2f} "
+                 f"mg, reading {result.reading_mg:.2f} mg ({time.perf_counter() - clock:.1f} s)")
 
     ro = rollout(design, params, steps, fidelity, particles, frames_per_step, seed, on_step=on_step)
     title = f"{design.key} · {name or 'friction ' + format(params.friction_static, 'g')} · {fidelity} fidelity"

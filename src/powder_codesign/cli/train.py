@@ -123,7 +123,8 @@ def env_options(func):
 @out_option("train", "Root folder of training runs (<out>/<design key>/seed-<n>).")
 @fidelity_option("Training fidelity.")
 @click.option("--warm-start", "warm_start", type=click.Path(exists=True, file_okay=False, path_type=Path),
-              default=None, help="Folder of a trained run whose networks start this one.")
+              default=None, help="Folder of a trained run whose networks start this one (a new run only: refused "
+                                 "on a run that has a checkpoint, unless it is the donor that run began from).")
 @click.option("--warm-start-buffer", is_flag=True, default=False,
               help="With --warm-start: also start from its replay buffer. Advised for DroQ-like learners (many "
                    "updates per step), which otherwise undo the donor's policy on a near-empty buffer.")
@@ -158,6 +159,7 @@ def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, w
     donor = None
     if warm_start is not None:
         donor = TrainingRun.from_folder(warm_start, "--warm-start")
+        run.check_warm_start(donor, "--warm-start")  # on a run that exists it cannot apply: refused
     writable_folder(run.folder, "--out")
     with progress_bar(episodes, "episode", f"train {design.key} seed {seed}") as bar:
         bar.update(min(run.episodes, episodes))

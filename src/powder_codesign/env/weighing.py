@@ -71,7 +71,8 @@ class PowderWeighingEnv(gym.Env):
     ``w_current`` is the dispensed mass (low fidelity) or the balance reading (high fidelity).
     Action in [−1, 1]² (finite values outside are clipped; NaN, ±inf, strings or another shape than two
     numbers are a ``ValueError``): ``a[0]`` changes the pitch by ``a[0] × 5°`` (tip
-    down positive, pitch kept in [0°, 45°]); ``a[1]`` sets the shake's retraction ``(a[1] + 1) / 2 × 3 mm``.
+    down positive, pitch kept in [0°, 45°]: a step clamped there says so in its info, ``pitch_clamped`` and
+    ``clamped_deg``, the commanded incline not applied); ``a[1]`` sets the shake's retraction ``(a[1] + 1) / 2 × 3 mm``.
     Each step inclines, shakes once and waits for the powder to settle. Reward
     R_t = (Δ_{t−1} − Δ_t) / w_target with Δ_t = |w_target − w_t|, Δ_0 = w_target, so the return is
     1 − Δ_T / w_target. The episode ends (``terminated``) after the task's T steps (10 by default): the
@@ -219,6 +220,9 @@ class PowderWeighingEnv(gym.Env):
             "parameter_set": self.parameter_set,
             "target_mg": self.target,
             "pitch_deg": result.pitch_deg,
+            # the pitch is kept in [0°, 45°] (SPEC §3): an action that would leave the range is clamped, said here
+            "pitch_clamped": result.pitch_clamped,
+            "clamped_deg": result.clamped_deg,
             "step": self.steps_done,
         }
 

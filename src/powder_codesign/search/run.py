@@ -32,10 +32,14 @@ def prepare_run(out: Path, config: SearchConfig, job: str, resume: bool, extra: 
         if saved.get("job") != job:
             raise InputError(f"out: {str(out)!r} holds a {saved.get('job')} run, not a {job} run")
         old = SearchConfig.from_dict(saved["config"])
-        changed = old.differences(config) + sorted(k for k in extra if saved.get("extra", {}).get(k) != extra[k])
-        if changed:
-            raise InputError(f"resume: the settings {', '.join(changed)} differ from those {str(out)!r} was started "
-                             f"with; only total_episodes, workers and checkpoint_every may change (use a new --out "
+        was, now = old.to_dict(), config.to_dict()
+        changes = [(k, was[k], now[k]) for k in old.differences(config)]
+        changes += [(k, saved.get("extra", {}).get(k), extra[k]) for k in sorted(extra)
+                    if saved.get("extra", {}).get(k) != extra[k]]
+        if changes:
+            listed = "; ".join(f"{k} {a!r} -> {b!r}" for k, a, b in changes)
+            raise InputError(f"resume: the settings differ from those {str(out)!r} was started with ({listed}); "
+                             f"only total_episodes, workers and checkpoint_every may change (use a new --out "
                              f"otherwise)")
     elif out.exists() and any(p.name not in (layout.grid.name, layout.base.name, LOCK_FILE) for p in out.iterdir()):
         raise InputError(f"out: {str(out)!r} exists and is not a run folder; choose an empty or new folder")

@@ -207,6 +207,8 @@ def summary(ro: Rollout) -> dict[str, Any]:
         "seed": ro.seed,
         "actions": [list(a) for a in ro.actions],
         "steps": [asdict(r) for r in ro.results],
+        # steps whose incline was clamped at 0° or 45° (the pitch is kept there; SPEC §3), 1-based
+        "pitch_clamped_steps": [i for i, r in enumerate(ro.results, start=1) if r.pitch_clamped],
         "dispensed_mg": final.dispensed_mg,
         "reading_mg": final.reading_mg,
         "spilled_mg": final.spilled_mg,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -44,6 +44,14 @@ class StepResult:
     pitch_deg: float
     time_s: float  # simulated clock at the end of the step
     substeps: int
+    #: the part of the step's commanded incline that was not applied because the pitch is kept in
+    #: [0°, :data:`MAX_PITCH_DEG`] (commanded − applied; 0 when the step's pitch stayed within the range)
+    clamped_deg: float = 0.0
+
+    @property
+    def pitch_clamped(self) -> bool:
+        """Whether the step's incline was clamped at 0° or 45°."""
+        return self.clamped_deg != 0.0
 
 
 class PowderSim(ParticleSystem):
@@ -76,6 +84,7 @@ class PowderSim(ParticleSystem):
                                     self.rng)
         self._accounted = np.zeros(self.n_initial, dtype=bool)
         self.peaks = motion.MotionPeaks()  # of every move commanded since the load
+        self.clamped_deg = 0.0  # of the last incline: commanded − applied (the pitch is kept in [0°, 45°])
 
     def world_positions(self) -> np.ndarray:
         """Positions of the particles in the scene in the world frame."""
@@ -95,10 +104,13 @@ class PowderSim(ParticleSystem):
 
     def incline_schedule(self, delta_deg: float) -> np.ndarray:
         """The checked schedule of an incline by *delta_deg* (tip down positive) from the current pitch, the
-        target kept within [0°, 45°]; empty if the pitch would not change. Records its peaks."""
+        target kept within [0°, 45°] (what is cut off is ``clamped_deg``, the task's defined behaviour, SPEC §3);
+        empty if the pitch would not change. Records its peaks."""
         _finite("delta_deg", delta_deg)
         pitch = math.degrees(self.pitch)
         target = float(np.clip(pitch + delta_deg, 0.0, MAX_PITCH_DEG))
+        cut = pitch + delta_deg - target
+        self.clamped_deg = float(cut) if abs(cut) > 1e-9 else 0.0
         if abs(target - pitch) < 1e-9:
             return np.zeros((0, 6))
         self.peaks = self.peaks.max(self.motion.check_incline(target - pitch))
@@ -115,7 +127,8 @@ class PowderSim(ParticleSystem):
                             self.motion.return_time, self.config.dt)
 
     def incline(self, delta_deg: float) -> int:
-        """Change the pitch by *delta_deg* (tip down positive), kept within [0°, 45°]."""
+        """Change the pitch by *delta_deg* (tip down positive), kept within [0°, 45°] (the part cut off is
+        ``clamped_deg`` afterwards)."""
         return self.run(self.incline_schedule(delta_deg))
 
     def shake(self, distance_mm: float) -> int:
@@ -135,7 +148,8 @@ class PowderSim(ParticleSystem):
     def step(self, incline_deg: float, shake_mm: float, pieces: int = 1,
              on_piece: Callable[[float], None] | None = None) -> StepResult:
         """Incline, shake once, wait for the powder to rest (bounded); in high fidelity also for the
-        balance reading to settle (bounded).
+        balance reading to settle (bounded). An incline that would take the pitch out of [0°, 45°] is
+        clamped there and the result says so (``clamped_deg``, ``pitch_clamped``).
 
         With *pieces* > 1 the step's schedule runs in that many equal parts (by nominal duration) and
         *on_piece(shift_mm)* is called after each part but the last, with the tool's shift along its axis
@@ -156,7 +170,7 @@ class PowderSim(ParticleSystem):
                 break
             if cut < total and on_piece is not None:
                 on_piece(float(schedule[cut - 1, K.SHIFT]))
-        return self.result(self.wait_for_balance(), self.substep - start)
+        return replace(self.result(self.wait_for_balance(), self.substep - start), clamped_deg=self.clamped_deg)
 
     def wait_for_balance(self) -> float:
         """High fidelity: let the clock run (the powder is at rest) until the last particle has landed and

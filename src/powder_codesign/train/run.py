@@ -239,6 +239,23 @@ class TrainingRun:
                              f"{getattr(donor.settings, name)!r}, this run has {getattr(self.settings, name)!r}; "
                              f"a warm start copies networks of the same shape")
 
+    def check_warm_start(self, donor: TrainingRun, name: str = "warm_start") -> None:
+        """A warm start applies only to a run without a checkpoint. On a run that has one it is refused, unless
+        it is the donor the run was started from (re-running the command that began a run resumes it): the
+        same folder, or one of the same design and seed (the run folder moved)."""
+        state = self.state()
+        if state is None:
+            return
+        recorded = state.get("warm_start")
+        if recorded is not None:
+            was = Path(recorded)
+            if was.resolve() == donor.folder.resolve() or was.parts[-2:] == donor.folder.parts[-2:]:
+                return
+        began = f"began from {recorded}" if recorded else "began without a warm start"
+        raise InputError(f"{name}: {donor.folder} cannot apply: {self.folder} already has {state['episodes']} "
+                         f"episodes (it {began}) and a warm start only starts a new run; resume it without one "
+                         f"or train into another folder")
+
     def _save(self, model, progress: _Progress, budget: int, warm_start: str | None) -> None:
         self.folder.mkdir(parents=True, exist_ok=True)
         files = checkpoint.new_folder(self.folder, f"episode-{progress.episodes:06d}")
@@ -309,11 +326,17 @@ class TrainingRun:
             raise InputError(f"settings: {', '.join(f'{k} {saved.get(k)!r} -> {wanted[k]!r}' for k in changed)} "
                              f"differ from those {self.folder} was trained with; resume with the same settings "
                              f"or train into another folder")
+        if state.get("fidelity", self.fidelity.value) != self.fidelity.value:
+            raise InputError(f"fidelity: {state['fidelity']!r} -> {self.fidelity.value!r} differs from the fidelity "
+                             f"{self.folder} was trained in; resume with the same fidelity or train into another "
+                             f"folder")
         task = state.get("task")
         if task is not None and task != self.task.to_dict():
-            changed = sorted(k for k, v in self.task.to_dict().items() if task.get(k) != v)
-            raise InputError(f"task: {', '.join(changed)} differ from the task {self.folder} was trained on; "
-                             f"resume with the same task or train into another folder")
+            wanted = self.task.to_dict()
+            changed = sorted(k for k, v in wanted.items() if task.get(k) != v)
+            raise InputError(f"task: {', '.join(f'{k} {task.get(k)!r} -> {wanted[k]!r}' for k in changed)} differ "
+                             f"from the task {self.folder} was trained on; resume with the same task or train into "
+                             f"another folder")
 
     def _demonstrate(self, model: Any, done: _Progress, budget: int,
                      on_episode: Callable[[int, float], None] | None) -> None:
@@ -367,7 +390,8 @@ class TrainingRun:
 
         :param budget_episodes: episodes in all (a multiple of ``settings.n_envs``).
         :param warm_start: a trained run (usually of a similar design) whose networks start this one (only
-            for a run without a checkpoint; no demonstrations are played; same algorithm and widths).
+            for a run without a checkpoint, else refused unless it is the donor the run began from:
+            :meth:`check_warm_start`; no demonstrations are played; same algorithm and widths).
         :param warm_start_buffer: also start from *warm_start*'s replay buffer (its transitions, of its own
             design), so that the first updates do not fit a buffer of a few transitions; without it the buffer
             starts empty (paper Algorithm 1).
@@ -414,6 +438,8 @@ class TrainingRun:
         state = self.state()
         if state is not None:
             self._check_settings(state)
+            if warm_start is not None:
+                self.check_warm_start(warm_start)
             if state["episodes"] > budget_episodes:
                 raise InputError(f"budget_episodes: {budget_episodes} is below the {state['episodes']} episodes "
                                  f"this run already has ({self.folder})")
