@@ -26,7 +26,7 @@ def test_bad_arguments_fail_in_one_line(grid_run, tmp_path, capsys):
     for args, message in [((str(tmp_path),), "is not a run folder (it has no run.json)"),
                           ((str(tmp_path / "missing"),), "does not exist"),
                           ((str(grid_run), "--compare", str(grid_run)), "is a grid run; comparison runs must"),
-                          ((str(grid_run), "--best", "0"), "0 is not in the range x>=1")]:
+                          ((str(grid_run), "--best", "0"), "0 must be an integer in [1, 100000]")]:
         assert run_cli(cli, ["report", "--run", *args]) == 2
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1, err

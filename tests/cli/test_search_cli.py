@@ -17,14 +17,15 @@ def run(*args: str, env=None) -> subprocess.CompletedProcess:
 
 def test_bad_options_fail_in_one_line(tmp_path):
     out, grid = str(tmp_path / "s"), str(tmp_path / "g")
-    for args, message in [(("search", "--workers", "0", "--out", out), "workers: 0 must be an integer ≥ 1"),
+    workers = "'--workers': 0 must be an integer in [1, 1024]"
+    for args, message in [(("search", "--workers", "0", "--out", out), workers),
                           (("search", "--scheduler", "tcp://127.0.0.1:9", "--out", out),
                            "scheduler: 'tcp://127.0.0.1:9' is unreachable (Connection refused)"),
                           (("search", "--settings", "fast"), "'fast' is not one of"),
                           (("grid", "--designs", "nope", "--out", grid), "preset: 'nope'"),
                           (("grid", "--workers", "2", "--scheduler", "tcp://127.0.0.1:9", "--out", grid),
                            "workers: 2 with a scheduler"),
-                          (("grid", "--workers", "0", "--out", grid), "workers: 0 must be an integer ≥ 1")]:
+                          (("grid", "--workers", "0", "--out", grid), workers)]:
         proc = run(*args)
         assert proc.returncode == 2, proc.stderr
         assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr

@@ -64,7 +64,7 @@ def test_no_gif_skips_the_animation(env, tmp_path):
         (["--actions", "3,x"], "actions[0]"),
         (["--actions", "3,9"], "shake 9 mm is outside [0, 3] mm"),
         (["--fidelity", "mid"], "'mid'"),
-        (["--cohesion", "2"], "'--cohesion': 2.0 is not in the range"),
+        (["--cohesion", "2"], "'--cohesion': 2.0 must be a finite number in [0, 1]"),
         (["--friction", "0.1", "--material", "sand"], "at most one of --material and --friction"),
         (["--friction", "0.1", "--particles", "0"], "--particles"),
         (["--friction", "0.1", "--depth", "2"], "depth_scale: 2.0"),

@@ -46,7 +46,7 @@ def test_yaml_and_toml_files(tmp_path):
     ({"learner": {"lr": 1}}, r"learner: unknown field\(s\) \['lr'\]"),
     ({"learner": {"algorithm": "ppo"}}, "algorithm: 'ppo' is not known; allowed are sac, tqc, crossq"),
     ({"learner": {"n_envs": 2}}, "learner.n_envs: 2 is not allowed in a search"),
-    ({"eta": 1}, "eta: 1 must be an integer ≥ 2"),
+    ({"eta": 1}, r"eta: 1 must be an integer in \[2, 100\]"),
     ({"b_min": 10, "b_max": 9}, "b_max: 9 is below b_min"),
     ({"sigma": 1.5}, r"sigma: 1.5 is outside the allowed range \(0, 1\]"),
     ({"phi": 0}, "phi: 0 is outside"),

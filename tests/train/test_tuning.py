@@ -174,5 +174,5 @@ def test_json_round_trip_and_clear_errors_for_bad_files(tuned, tmp_path):
 
 @pytest.mark.parametrize(("field", "value"), [("candidates", 0), ("episodes_per_material", 1.5), ("seed", -1)])
 def test_bad_search_settings_name_the_field(field, value):
-    with pytest.raises(InputError, match=f"{field}: {value!r} must be an integer"):
+    with pytest.raises(InputError, match=f"{field}: {value!r} (must be an integer|is not a seed)"):
         tune_baseline("standard", **{**SIZE, field: value})

@@ -40,6 +40,45 @@ class Seed(click.ParamType):
 SEED = Seed()
 
 
+class Bounded(click.ParamType):
+    """A numeric option checked by :func:`powder_codesign.utils.checks.number`, the check configs and the API
+    use: finite (no NaN or ±inf, which click's ranges let through) and within its bounds; with *integer* a
+    count (``0x``, ``1.5`` or ``1e3`` are refused)."""
+
+    def __init__(self, low: float = -math.inf, high: float = math.inf, *, integer: bool = False,
+                 low_open: bool = False, high_open: bool = False):
+        self.name = "INTEGER" if integer else "FLOAT"
+        self.low, self.high, self.integer, self.low_open, self.high_open = low, high, integer, low_open, high_open
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> float | int:
+        value_ok = checks.is_integer(value) if self.integer else checks.is_number(value)
+        if not value_ok:
+            text = str(value).strip()
+            try:
+                value = int(text, 10) if self.integer else float(text)
+            except ValueError:
+                self.fail(f"{text!r} is not {'an integer' if self.integer else 'a number'}", param, ctx)
+        try:
+            return checks.number(value, "value", self.low, self.high, low_open=self.low_open,
+                                 high_open=self.high_open, integer=self.integer)
+        except InputError as error:
+            self.fail(str(error).removeprefix("value: "), param, ctx)
+
+    def get_metavar(self, param: click.Parameter, ctx: click.Context | None = None) -> str:
+        """The kind and its range in ``--help``, e.g. ``INTEGER [1, 100000]``."""
+        if self.low == -math.inf and self.high == math.inf:
+            return self.name
+        return f"{self.name} {checks.interval(self.low, self.high, self.low_open, self.high_open)}"
+
+    def __repr__(self) -> str:
+        return f"Bounded({self.low}, {self.high}, integer={self.integer})"
+
+
+def count(high: int, low: int = 1) -> Bounded:
+    """The type of a count option: an integer in *low* … *high* (a ``checks.MAX_*`` bound)."""
+    return Bounded(low, high, integer=True)
+
+
 def comma_names(text: str | None, option: str, what: str = "name") -> tuple[str, ...] | None:
     """A comma-separated list option (``--materials a,b``): ``None`` when not given; empty, with an empty
     item or an item twice it is refused (never read as "all")."""
@@ -124,8 +163,8 @@ def design_options(func: Callable[..., Any]) -> Callable[..., Any]:
             metavar="NAME",
             help="A named design (see 'design list'), e.g. standard, config-2, simbohb-b.",
         ),
-        click.option("--depth", type=float, default=None, help="Depth scale in [0.7, 1.5] (default 1)."),
-        click.option("--width", type=float, default=None, help="Width scale in [0.7, 1.5] (default 1)."),
+        click.option("--depth", type=Bounded(), default=None, help="Depth scale in [0.7, 1.5] (default 1)."),
+        click.option("--width", type=Bounded(), default=None, help="Width scale in [0.7, 1.5] (default 1)."),
         click.option(
             "--spikes",
             default=None,
@@ -162,14 +201,14 @@ def powder_options(func: Callable[..., Any]) -> Callable[..., Any]:
     every subcommand."""
     options = [
         click.option("--material", default=None, metavar="NAME", help="A powder of the material library."),
-        click.option("--parameter-set", type=click.IntRange(min=0), default=0, show_default=True,
+        click.option("--parameter-set", type=count(checks.MAX_REPEATS, 0), default=0, show_default=True,
                      help="Which calibrated parameter set of --material."),
-        click.option("--friction", type=click.FloatRange(min=0), default=None,
+        click.option("--friction", type=Bounded(0), default=None,
                      help="Instead of --material: static friction between particles (dynamic 0.8 ×); the other "
                           "parameters keep their defaults."),
-        click.option("--cohesion", type=click.FloatRange(0, 1), default=None,
+        click.option("--cohesion", type=Bounded(0, 1), default=None,
                      help="Instead of --material: cohesion stiffness in [0, 1] (default 0)."),
-        click.option("--wall-friction", type=click.FloatRange(min=0), default=None,
+        click.option("--wall-friction", type=Bounded(0), default=None,
                      help="Instead of --material: static friction against the tool (dynamic 0.8 ×; default 0.5)."),
         library_option(),
     ]

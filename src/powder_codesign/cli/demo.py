@@ -6,9 +6,10 @@ from pathlib import Path
 
 import click
 
-from powder_codesign.cli.common import JSON_OPTION, SEED, emit, out_option
+from powder_codesign.cli.common import JSON_OPTION, SEED, count, emit, out_option
 from powder_codesign.cli.design import export_design
 from powder_codesign.morphology import ToolDesign, similarity
+from powder_codesign.utils import checks
 
 DEMO_DESIGNS = ("standard", "simbohb-b")
 
@@ -17,10 +18,10 @@ DEMO_DESIGNS = ("standard", "simbohb-b")
 @out_option("demo", "Folder for the demo's files.")
 @click.option("--designs", "designs_only", is_flag=True,
               help="Only export and render the standard tool and design B (seconds) instead of the search.")
-@click.option("--budget-episodes", type=click.IntRange(min=1), default=None,
+@click.option("--budget-episodes", type=count(checks.MAX_EPISODES), default=None,
               help="Total training episodes of the search (default: the demo preset's).")
 @click.option("--seed", type=SEED, default=None, help="Seed of the search (default: the demo settings', 0).")
-@click.option("--compare-episodes", type=click.IntRange(min=0), default=3, show_default=True,
+@click.option("--compare-episodes", type=count(checks.MAX_REPEATS, 0), default=3, show_default=True,
               help="Episodes per powder of the best design against the standard tool in high fidelity (0: none).")
 @JSON_OPTION
 def demo(out: Path, designs_only: bool, budget_episodes: int | None, seed: int | None, compare_episodes: int,

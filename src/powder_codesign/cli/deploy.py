@@ -13,6 +13,8 @@ import click
 from powder_codesign.cli.common import (
     JSON_OPTION,
     SEED,
+    Bounded,
+    count,
     design_options,
     emit,
     fidelity_option,
@@ -24,6 +26,7 @@ from powder_codesign.cli.common import (
 from powder_codesign.deploy.balance import BalanceError
 from powder_codesign.deploy.sartorius import PARITIES, SartoriusConfig
 from powder_codesign.env.task import DEFAULT_TARGET_MG
+from powder_codesign.utils import checks
 
 #: The empty vial on the simulated balance's pan (mg); tared before the dose.
 VIAL_MG = 12_000.0
@@ -34,7 +37,7 @@ VIAL_MG = 12_000.0
               help="Folder of a trained run (<root>/<key>/seed-<n>).")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="The ONNX file to write (FILE.onnx); its sidecar FILE.onnx.json goes beside it.")
-@click.option("--opset", type=click.IntRange(17, 20), default=17, show_default=True, help="ONNX opset.")
+@click.option("--opset", type=count(20, 17), default=17, show_default=True, help="ONNX opset.")
 @JSON_OPTION
 def export_policy_command(run_folder: Path, out: Path, opset: int, as_json: bool) -> None:
     """Export a trained policy's deterministic action to ONNX, checked against PyTorch."""
@@ -76,7 +79,7 @@ def _step_line(r: dict[str, Any]) -> str:
 @click.option("--balance", "balance_spec", default="sim", show_default=True, metavar="sim|serial:PORT",
               help="'sim': a simulated Sartorius weighing what the simulated robot dispenses (the twin); "
                    "'serial:PORT': a Sartorius balance (SBI) on a serial port, e.g. serial:/dev/ttyUSB0.")
-@click.option("--baud", type=int, default=None,
+@click.option("--baud", type=count(4_000_000), default=None,
               help=f"Serial balance: baud rate (default {SartoriusConfig.baudrate}).")
 @click.option("--parity", type=click.Choice(PARITIES), default=None,
               help=f"Serial balance: parity (default {SartoriusConfig.parity}).")
@@ -87,7 +90,7 @@ def _step_line(r: dict[str, Any]) -> str:
 @click.option("--dry-run", is_flag=True,
               help="Real arm: connect, read its state and print the trajectories of the largest commands the policy "
                    "can send; nothing moves and no balance is used.")
-@click.option("--speed-factor", type=click.FloatRange(0, 1, min_open=True), default=None,
+@click.option("--speed-factor", type=Bounded(0, 1, low_open=True), default=None,
               help="Real arm: every primitive's durations are divided by this (default 1: the twin's timing); use "
                    "e.g. 0.1 for the first runs.")
 @click.option("--tcp-mm", default=None, metavar="X,Y,Z",
@@ -98,20 +101,20 @@ def _step_line(r: dict[str, Any]) -> str:
 @click.option("--arm-limits", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
               help="Real arm: a YAML/JSON file of MotionLimits fields replacing the arm's default speed, "
                    "acceleration and jerk limits.")
-@click.option("--target-mg", type=float, default=DEFAULT_TARGET_MG,
+@click.option("--target-mg", type=Bounded(0, low_open=True), default=DEFAULT_TARGET_MG,
               help=f"Target dose in mg (default {DEFAULT_TARGET_MG:g}).")
-@click.option("--steps", type=click.IntRange(min=1), default=None,
+@click.option("--steps", type=count(checks.MAX_STEPS), default=None,
               help="Steps of the dose (default: the task's, 10).")
 @design_options
 @powder_options
-@click.option("--load-mg", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--load-mg", type=Bounded(0, low_open=True), default=None,
               help="Twin's initial load of the standard tool in mg, scaled with capacity (default: the middle "
                    "of the training range).")
 @fidelity_option("Twin's fidelity (default: the policy's training fidelity).", default=None)
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Twin's seed.")
-@click.option("--stable-timeout", type=click.FloatRange(min=0), default=5.0, show_default=True,
+@click.option("--stable-timeout", type=Bounded(0, 3600), default=5.0, show_default=True,
               help="Seconds each reading waits for a stable value before taking an unstable one.")
-@click.option("--tolerance-mg", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--tolerance-mg", type=Bounded(0, low_open=True), default=None,
               help="The dose is done once a stable reading is within this of the target (default: the balance's "
                    "readability × 5); no motion is commanded then, nor above the target.")
 @click.option("--log", "log_file", type=click.Path(dir_okay=False, path_type=Path), default=None,

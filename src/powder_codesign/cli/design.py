@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from powder_codesign.cli.common import JSON_OPTION, design_options, emit, out_option, progress, resolve_design
+from powder_codesign.cli.common import JSON_OPTION, Bounded, design_options, emit, out_option, progress, resolve_design
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.morphology.mesh import printed_spike_heights
 from powder_codesign.morphology.presets import PRESETS
@@ -81,7 +81,7 @@ def export_design(
 @out_option("designs", "Folder for <key>.stl, <key>.png and <key>.json.")
 @click.option(
     "--layer-height",
-    type=float,
+    type=Bounded(0),
     default=PRINT_LAYER_HEIGHT,
     show_default=True,
     help="Round spike heights to this printer layer height in mm (at most the lowest spike's; the JSON gives "

@@ -7,9 +7,10 @@ from typing import Any
 
 import click
 
-from powder_codesign.cli.common import JSON_OPTION, emit, fidelity_option, progress
+from powder_codesign.cli.common import JSON_OPTION, count, emit, fidelity_option, progress
 from powder_codesign.cli.report import RUN_DIR
 from powder_codesign.sim.config import Fidelity
+from powder_codesign.utils import checks
 
 
 def human_final(r: dict[str, Any]) -> str:
@@ -36,10 +37,11 @@ def human_final(r: dict[str, Any]) -> str:
 
 @click.command("final")
 @click.option("--run", "run_dir", type=RUN_DIR, required=True, help="A search run folder (made by 'search').")
-@click.option("--top", type=click.IntRange(min=1), default=3, show_default=True, help="Designs taken from the search.")
-@click.option("--more-seeds", type=click.IntRange(min=0), default=2, show_default=True,
+@click.option("--top", type=count(checks.MAX_REPEATS), default=3, show_default=True,
+              help="Designs taken from the search.")
+@click.option("--more-seeds", type=count(checks.MAX_REPEATS, 0), default=2, show_default=True,
               help="Seeds trained for each design beyond the search's own.")
-@click.option("--episodes-per-material", type=click.IntRange(min=1), default=10, show_default=True,
+@click.option("--episodes-per-material", type=count(checks.MAX_REPEATS), default=10, show_default=True,
               help="Evaluation episodes E per powder and seed.")
 @fidelity_option("Evaluation fidelity.", default=Fidelity.HIGH.value)
 @click.option("--report/--no-report", "with_report", default=True, show_default=True,

@@ -11,6 +11,8 @@ import numpy as np
 from powder_codesign.cli.common import (
     JSON_OPTION,
     SEED,
+    Bounded,
+    count,
     emit,
     library_option,
     out_option,
@@ -81,7 +83,7 @@ def _listing(result: dict[str, Any]) -> str:
 
 @materials.command("aor")
 @powder_options
-@click.option("--cohesion-range", type=click.FloatRange(min=0), default=None,
+@click.option("--cohesion-range", type=Bounded(0), default=None,
               help="With explicit parameters: the gap (mm) over which cohesion acts.")
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the pour.")
 @click.option("--png", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -139,9 +141,9 @@ def parse_targets(items: list[str]) -> dict[str, float]:
 
 @materials.command("calibrate")
 @click.argument("targets", nargs=-1, required=True, metavar="NAME=AOR...")
-@click.option("--budget", type=click.IntRange(min=1), default=None,
+@click.option("--budget", type=count(checks.MAX_REPEATS), default=None,
               help="AoR tests of Bayesian optimisation each (default: the shipped library's budget).")
-@click.option("--k", "k", type=click.IntRange(min=1), default=7, show_default=True,
+@click.option("--k", "k", type=count(checks.MAX_REPEATS), default=7, show_default=True,
               help="Parameter sets kept per material.")
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the optimiser and the pours.")
 @library_option()
@@ -171,7 +173,7 @@ def calibrate(targets: tuple[str, ...], budget: int, k: int, seed: int, library:
 
 @materials.command("check")
 @click.argument("names", nargs=-1, metavar="[NAME...]")
-@click.option("--repeats", type=click.IntRange(min=1), default=3, show_default=True,
+@click.option("--repeats", type=count(checks.MAX_REPEATS), default=3, show_default=True,
               help="AoR tests averaged per parameter set.")
 @click.option("--seed", type=SEED, default=20_000, show_default=True, help="First seed of the re-measurements.")
 @library_option()

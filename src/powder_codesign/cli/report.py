@@ -7,7 +7,8 @@ from typing import Any
 
 import click
 
-from powder_codesign.cli.common import JSON_OPTION, emit, progress
+from powder_codesign.cli.common import JSON_OPTION, count, emit, progress
+from powder_codesign.utils import checks
 
 RUN_DIR = click.Path(exists=True, file_okay=False, path_type=Path)
 
@@ -26,7 +27,7 @@ def human_report(r: dict[str, Any]) -> str:
               help="Report folder (default: RUN/report).")
 @click.option("--compare", "compare", type=RUN_DIR, multiple=True, metavar="OTHER_RUN",
               help="Another search run whose exploration curve is drawn beside this one (repeatable).")
-@click.option("--best", type=click.IntRange(min=1), default=3, show_default=True,
+@click.option("--best", type=count(checks.MAX_REPEATS), default=3, show_default=True,
               help="How many of the best designs are rendered and get learning curves.")
 @click.option("--animation/--no-animation", default=True, show_default=True,
               help="Simulate one episode of the best design with its policy and embed it as a GIF.")

@@ -8,9 +8,10 @@ from typing import Any
 
 import click
 
-from powder_codesign.cli.common import JSON_OPTION, SEED, comma_names, emit, out_option, progress, progress_bar
+from powder_codesign.cli.common import JSON_OPTION, SEED, comma_names, count, emit, out_option, progress, progress_bar
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.search.config import PRESET_NAMES, SearchConfig, preset
+from powder_codesign.utils import checks
 
 
 def load_config(preset_name: str | None, config_file: Path | None) -> SearchConfig:
@@ -28,7 +29,7 @@ SEED_OPTION = click.option("--seed", type=SEED, default=None,
 CONFIG_OPTION = click.option("--config", "config_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
                              default=None, help="A YAML or TOML file of search settings (may name a preset).")
 RESUME_OPTION = click.option("--resume", is_flag=True, help="Continue the run in --out (finished work is kept).")
-WORKERS_OPTION = click.option("--workers", type=int, default=None,
+WORKERS_OPTION = click.option("--workers", type=count(checks.MAX_WORKERS), default=None,
                               help="Trials in flight on this machine; N > 1 runs them on N Dask worker processes "
                                    "(default: the settings' workers).")
 SCHEDULER_OPTION = click.option("--scheduler", default=None, metavar="ADDRESS",
@@ -58,7 +59,7 @@ def _search_with_bar(config: SearchConfig, out: Path, **kwargs: Any) -> dict[str
 @CONFIG_OPTION
 @click.option("--similarity/--no-similarity", default=None,
               help="Similarity-accelerated BOHB (paper Algorithm 1); default from the settings.")
-@click.option("--budget-episodes", type=click.IntRange(min=1), default=None,
+@click.option("--budget-episodes", type=count(checks.MAX_EPISODES), default=None,
               help="Total training episodes (every seed counted) that end the search.")
 @click.option("--grid", "grid_dir", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
               help="A grid run whose results warm-start the search (default: run the grid in OUT/grid when the "

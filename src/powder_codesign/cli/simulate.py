@@ -13,6 +13,8 @@ import click
 from powder_codesign.cli.common import (
     JSON_OPTION,
     SEED,
+    Bounded,
+    count,
     design_options,
     emit,
     fidelity_option,
@@ -22,11 +24,21 @@ from powder_codesign.cli.common import (
     resolve_design,
     resolve_powder,
 )
-from powder_codesign.sim.rollout import DEFAULT_ACTIONS, action_limits, parse_actions, rollout, summary
+from powder_codesign.sim.rollout import (
+    DEFAULT_ACTIONS,
+    MAX_FRAMES_PER_STEP,
+    action_limits,
+    parse_actions,
+    rollout,
+    summary,
+)
 from powder_codesign.sim.simulator import MAX_PITCH_DEG
+from powder_codesign.utils import checks
 from powder_codesign.utils.io import atomic_write_json, writable_folder
 
 DEFAULT_MATERIAL = "sand"
+#: The fastest animation: a GIF's frame delays are in hundredths of a second.
+MAX_FPS = 100.0
 
 
 def _actions_text(actions: tuple[tuple[float, float], ...]) -> str:
@@ -60,14 +72,15 @@ _MOST = action_limits()
 @click.option("--actions", default=_actions_text(DEFAULT_ACTIONS), show_default=True,
               help="Per step 'incline_deg,shake_mm', steps separated by ';' (within the arm's limits: "
                    f"at most {_MOST[0]:.3g}° and {_MOST[1]:.3g} mm a step with the default timings).")
-@click.option("--particles", type=int, default=None,
+@click.option("--particles", type=count(checks.MAX_PARTICLES), default=None,
               help="Particles in the initial load (default: 90 % of the tool's measured capacity, a scoop).")
-@click.option("--frames-per-step", type=int, default=4, show_default=True,
+@click.option("--frames-per-step", type=count(MAX_FRAMES_PER_STEP), default=4, show_default=True,
               help="Instants recorded per step (1: only the ends of the steps, exactly as an episode).")
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the load and the balance noise.")
 @out_option("simulate", "Folder for rollout.gif, mass.csv, mass.png and summary.json.")
 @click.option("--gif/--no-gif", default=True, show_default=True, help="Write the animation.")
-@click.option("--fps", type=float, default=8.0, show_default=True, help="Frames per second of the animation.")
+@click.option("--fps", type=Bounded(0, MAX_FPS, low_open=True), default=8.0, show_default=True,
+              help="Frames per second of the animation.")
 @click.option("--top-view/--no-top-view", default=True, show_default=True, help="Add the top view to the frames.")
 @JSON_OPTION
 def simulate(preset: str | None, depth: float | None, width: float | None, spikes: str | None, material: str | None,
@@ -82,10 +95,6 @@ def simulate(preset: str | None, depth: float | None, width: float | None, spike
 
     design = resolve_design(preset, depth, width, spikes)
     steps = parse_actions(actions)
-    if particles is not None and particles < 1:
-        raise click.BadParameter(f"{particles} must be ≥ 1", param_hint="--particles")
-    if fps <= 0:
-        raise click.BadParameter(f"{fps} must be > 0", param_hint="--fps")
     params, name = resolve_powder(material, parameter_set, friction, cohesion, wall_friction, library,
                                   default=DEFAULT_MATERIAL)
     writable_folder(out, "--out")

@@ -14,7 +14,9 @@ import click
 from powder_codesign.cli.common import (
     JSON_OPTION,
     SEED,
+    Bounded,
     comma_names,
+    count,
     design_options,
     emit,
     fidelity_option,
@@ -39,6 +41,7 @@ from powder_codesign.train.named import DEFAULT_LEARNER, LEARNERS
 from powder_codesign.train.named import learner as named_learner
 from powder_codesign.train.settings import field_names
 from powder_codesign.train.tuning import DEFAULT_CANDIDATES, DEFAULT_EPISODES_PER_MATERIAL
+from powder_codesign.utils import checks
 from powder_codesign.utils.config import from_mapping
 from powder_codesign.utils.io import atomic_write_json, atomic_write_text, writable_folder
 
@@ -65,7 +68,8 @@ ENV_OPTIONS = [
     click.option("--materials", default=None, metavar="A,B",
                  help="Materials, comma-separated (default: sand, salt, sugar, semolina; in validate, every "
                       "powder of the bench table)."),
-    click.option("--target-mg", type=float, default=None, help=f"Target dose in mg (default {DEFAULT_TARGET_MG:g})."),
+    click.option("--target-mg", type=Bounded(0, low_open=True), default=None,
+                 help=f"Target dose in mg (default {DEFAULT_TARGET_MG:g})."),
     click.option("--load-mg", default=None, metavar="LOW,HIGH",
                  help="Initial load of the standard tool in mg, scaled with capacity (default: a fill of "
                       f"{DEFAULT_FILL[0]:.0%}–{DEFAULT_FILL[1]:.0%} of the tool's measured capacity)."),
@@ -118,7 +122,7 @@ def env_options(func):
 @click.command("train")
 @design_options
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of networks and environment.")
-@click.option("--episodes", type=click.IntRange(min=1), default=330, show_default=True,
+@click.option("--episodes", type=count(checks.MAX_EPISODES), default=330, show_default=True,
               help="Total training budget in episodes (a run resumes up to it).")
 @out_option("train", "Root folder of training runs (<out>/<design key>/seed-<n>).")
 @fidelity_option("Training fidelity.")
@@ -128,7 +132,7 @@ def env_options(func):
 @click.option("--warm-start-buffer", is_flag=True, default=False,
               help="With --warm-start: also start from its replay buffer. Advised for DroQ-like learners (many "
                    "updates per step), which otherwise undo the donor's policy on a near-empty buffer.")
-@click.option("--checkpoint-every", type=click.IntRange(min=1), default=None,
+@click.option("--checkpoint-every", type=count(checks.MAX_EPISODES), default=None,
               help="Episodes between checkpoints (default 5, rounded up to a multiple of n_envs).")
 @click.option("--learner-name", "learner_name", type=click.Choice(list(LEARNERS)), default=None,
               help=f"A named learner (default {DEFAULT_LEARNER}, the measured best: DroQ at discount 0.9 with "
@@ -226,7 +230,7 @@ def baseline_gains(text: str, design: ToolDesign) -> tuple[ScriptedController, B
                    f"it then evaluates) or as pairs such as {GAINS_EXAMPLE} (default: the untuned ones).")
 @design_options
 @fidelity_option("Evaluation fidelity.")
-@click.option("--episodes-per-material", type=click.IntRange(min=1), default=10, show_default=True,
+@click.option("--episodes-per-material", type=count(checks.MAX_REPEATS), default=10, show_default=True,
               help="Episodes E per material.")
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the evaluation episodes.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -282,9 +286,9 @@ def evaluate_command(run_folder, baseline, gains, preset, depth, width, spikes, 
 
 @click.command("tune-baseline")
 @design_options
-@click.option("--candidates", type=click.IntRange(min=1), default=DEFAULT_CANDIDATES, show_default=True,
+@click.option("--candidates", type=count(checks.MAX_REPEATS), default=DEFAULT_CANDIDATES, show_default=True,
               help="Gains scored: the untuned ones, then a scrambled Sobol sample of the search box.")
-@click.option("--episodes-per-material", type=click.IntRange(min=1), default=DEFAULT_EPISODES_PER_MATERIAL,
+@click.option("--episodes-per-material", type=count(checks.MAX_REPEATS), default=DEFAULT_EPISODES_PER_MATERIAL,
               show_default=True, help="Episodes per material scoring each candidate (the same for every one).")
 @click.option("--seed", type=SEED, default=0, show_default=True,
               help="Seed of the sample and of its episodes (never those of 'evaluate --seed', which stay held out).")

@@ -14,6 +14,7 @@ from powder_codesign.cli.common import (
     JSON_OPTION,
     SEED,
     comma_names,
+    count,
     emit,
     fidelity_option,
     out_option,
@@ -23,6 +24,7 @@ from powder_codesign.cli.common import (
 from powder_codesign.cli.train import env_options, task_from_options
 from powder_codesign.env.task import DEFAULT_TARGET_MG, TaskConfig
 from powder_codesign.sim.config import Fidelity
+from powder_codesign.utils import checks
 from powder_codesign.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text, writable_folder
 
 #: ``--controller`` choices: the helpers of :mod:`powder_codesign.analysis.validation` by their names.
@@ -83,7 +85,7 @@ def _human(s: dict[str, Any]) -> str:
                    "'train --out DIR' writes them, or a search's <run>/policies/<lineage>).")
 @click.option("--designs", default=None, metavar="A,B",
               help="Only these designs of the table (their names there, or keys; default: all).")
-@click.option("--episodes-per-material", type=click.IntRange(min=1), default=10, show_default=True,
+@click.option("--episodes-per-material", type=count(checks.MAX_REPEATS), default=10, show_default=True,
               help="Episodes E per material.")
 @fidelity_option("Simulated fidelity (high: the bench's digital twin).", default=Fidelity.HIGH.value)
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the evaluation episodes.")

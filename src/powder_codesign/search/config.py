@@ -29,6 +29,17 @@ PRESET_NAMES = ("demo", "paper", "scaled")
 # Fields that may change when a run is resumed (they do not change what a trial computes: a resumed training
 # run continues the same random streams, so the checkpoint interval does not change its episodes).
 RESUMABLE_FIELDS = frozenset({"total_episodes", "workers", "checkpoint_every"})
+#: The integer fields and their allowed ranges (the upper bounds: :mod:`powder_codesign.utils.checks`' counts;
+#: seeds and rungs per trial at most 100, SMAC's random challengers at most a million).
+COUNT_BOUNDS: dict[str, tuple[int, int]] = {
+    "b_min": (1, checks.MAX_EPISODES), "b_max": (1, checks.MAX_EPISODES), "eta": (2, 100), "n_seeds": (1, 100),
+    "total_episodes": (1, checks.MAX_EPISODES), "eval_episodes": (1, checks.MAX_REPEATS),
+    "workers": (1, checks.MAX_WORKERS), "checkpoint_every": (1, checks.MAX_EPISODES),
+    "min_trials": (1, checks.MAX_REPEATS), "retrain_after": (1, checks.MAX_REPEATS), "challengers": (1, 1_000_000),
+    "grid_seeds": (1, 100), "n_initial": (1, checks.MAX_REPEATS), "grid_budget": (1, checks.MAX_EPISODES),
+}
+#: Integer fields that may be ``None`` (their default is derived).
+OPTIONAL_COUNTS = frozenset({"n_initial", "grid_budget"})
 
 
 def _tuple(value: Any, name: str, kind: type | tuple[type, ...]) -> tuple | None:
@@ -122,13 +133,10 @@ class SearchConfig:
         if self.learner.n_envs != 1:
             raise InputError(f"learner.n_envs: {self.learner.n_envs} is not allowed in a search, which runs its "
                              f"trials side by side instead (workers); allowed is 1")
-        for name in ("b_min", "b_max", "eta", "n_seeds", "total_episodes", "eval_episodes", "workers",
-                     "checkpoint_every", "min_trials", "retrain_after", "challengers", "grid_seeds"):
-            _check_int(name, getattr(self, name), 2 if name == "eta" else 1)
+        for name, (low, high) in COUNT_BOUNDS.items():
+            if getattr(self, name) is not None or name not in OPTIONAL_COUNTS:
+                checks.count(getattr(self, name), name, high, low)
         checks.seed(self.seed, "seed", count=max(self.n_seeds, self.grid_seeds))
-        for name in ("n_initial", "grid_budget"):
-            if getattr(self, name) is not None:
-                _check_int(name, getattr(self, name), 1)
         if self.b_max < self.b_min:
             raise InputError(f"b_max: {self.b_max} is below b_min = {self.b_min}; allowed is b_max ≥ b_min")
         for name in ("sigma", "phi"):
@@ -232,9 +240,6 @@ def _check_materials(materials: tuple[Any, ...]) -> None:
         raise InputError(f"materials: {unknown!r} not in the material library; allowed are {', '.join(library)}")
 
 
-def _check_int(name: str, value: Any, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise InputError(f"{name}: {value!r} must be an integer ≥ {minimum}")
 
 
 #: The shipped base policy of the demo and scaled presets (``data/base_policies``): ``droq-g09`` trained 330

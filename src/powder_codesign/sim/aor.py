@@ -32,6 +32,7 @@ from powder_codesign.sim.config import Fidelity, SimConfig, fidelity_config
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.particles import ParticleSystem
 from powder_codesign.sim.sdf_grid import SdfGrid
+from powder_codesign.utils import checks
 
 
 @dataclass(frozen=True)
@@ -209,6 +210,7 @@ def measure_aor(params: ParticleParams, config: SimConfig | None = None, seed: i
                 setup: AorSetup | None = None) -> AorResult:
     """Pour a heap of *params* powder on the pedestal at the solver settings *config* (default
     ``fidelity_config('low')``, the production settings) and fit its angle of repose."""
+    checks.seed(seed)
     config = config or fidelity_config(Fidelity.LOW)
     setup = setup or AorSetup()
     start = time.perf_counter()

@@ -55,6 +55,7 @@ from powder_codesign.sim.loading import (
     settled_bed,
 )
 from powder_codesign.sim.materials import DYNAMIC_RATIO, IN_DISTRIBUTION_NAMES, Material, ParticleParams
+from powder_codesign.utils import checks
 from powder_codesign.utils.log import logger, stderr_log
 
 TOLERANCE_DEG = 1.0
@@ -160,6 +161,8 @@ def _log(message: str) -> None:
 
 
 def _measure(params: ParticleParams, config: SimConfig, seed: int) -> float:
+    # the seeds derived from a calibration's (1000 × seed + …) wrap into the seeds' range: unchanged below it
+    seed %= checks.MAX_SEED + 1
     try:
         return measure_aor(params, config, seed=seed).angle_deg
     except RuntimeError:  # neighbour-list overflow: a heap compressed far too much (very sticky)
@@ -245,10 +248,9 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
     *budget* AoR tests of Bayesian optimisation (progress on stderr), at its friction against the tool
     *wall_friction* (default: :data:`WALL_FRICTION`'s, else :data:`DEFAULT_WALL_FRICTION`). *history*
     (appended to in place) holds earlier tests at the same *config* to start from."""
-    if not (isinstance(k, int) and k >= 1):
-        raise InputError(f"k: {k!r} must be an integer ≥ 1")
-    if not (isinstance(budget, int) and budget >= 1):
-        raise InputError(f"budget: {budget!r} must be an integer ≥ 1")
+    checks.count(k, "k", checks.MAX_REPEATS)
+    checks.count(budget, "budget", checks.MAX_REPEATS)
+    checks.seed(seed)
     if not 10.0 <= aor_deg <= 70.0:
         raise InputError(f"aor_deg: {aor_deg!r} for {name!r} is outside the supported 10–70°")
     config = config or calibration_settings()
@@ -331,6 +333,7 @@ def calibrate_library(targets: dict[str, float] | None, library: MaterialLibrary
     written to *out* after each (:meth:`MaterialLibrary.write`, atomic). *notes*: the note per material
     (default: where the target comes from). *on_material* is called with each calibrated powder."""
     targets = dict(SHIPPED if targets is None else targets)
+    checks.seed(seed, count=max(len(targets), 1))  # powder i calibrates with seed + i
     history: list[Evaluation] = []
     for i, (name, aor) in enumerate(targets.items()):
         note = AOR_NOTE if name in IN_DISTRIBUTION_NAMES else f"target AoR {aor:g}° (SPEC §2.1)"
@@ -366,8 +369,8 @@ def check_library(library: MaterialLibrary, names: list[str] | None = None, seed
                   on_material: Callable[[CheckRow], None] | None = None) -> list[CheckRow]:
     """Re-measure the parameter sets (*sets*: their indices, default all) of the materials *names* (default
     all) of *library* at its settings: each set's angle is the mean of *repeats* AoR tests with fresh seeds."""
-    if not (isinstance(repeats, int) and repeats >= 1):
-        raise InputError(f"repeats: {repeats!r} must be an integer ≥ 1")
+    checks.count(repeats, "repeats", checks.MAX_REPEATS)
+    checks.seed(seed)
     rows = []
     for m in library.values():
         if names is not None and m.name not in names:

@@ -10,8 +10,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim import motion
@@ -20,9 +18,12 @@ from powder_codesign.sim.loading import load_settings, middle_load, settled_bed
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.simulator import MAX_PITCH_DEG, PowderSim, StepResult
 from powder_codesign.sim.snapshot import Snapshot
+from powder_codesign.utils import checks
 from powder_codesign.utils.io import atomic_write_text
 
 MAX_SHAKE_MM = 3.0
+#: The most instants a rollout records per step.
+MAX_FRAMES_PER_STEP = 50
 # ten maximal steps of the task: 5° of incline and a full 3 mm shake each
 DEFAULT_ACTIONS: tuple[tuple[float, float], ...] = ((5.0, 3.0),) * 10
 CSV_FIELDS = ("step", "phase", "time_s", "dispensed_mg", "reading_mg", "spilled_mg", "in_tool_mg", "pitch_deg",
@@ -165,13 +166,10 @@ def rollout(design: ToolDesign, material_params: ParticleParams, actions: Sequen
         raise InputError(f"material_params: {material_params!r} must be ParticleParams")
     config = fidelity_config(fidelity)
     actions = check_actions(actions)
-    if not (isinstance(frames_per_step, (int, np.integer)) and 1 <= frames_per_step <= 50):
-        raise InputError(f"frames_per_step: {frames_per_step!r} must be an integer in [1, 50]")
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
-        raise InputError(f"seed: {seed!r} must be an integer")
+    checks.count(frames_per_step, "frames_per_step", MAX_FRAMES_PER_STEP)
+    checks.seed(seed)
     n = default_particles(design, config) if n_particles is None else n_particles  # may settle a bed: last
-    if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1):
-        raise InputError(f"n_particles: {n_particles!r} must be an integer ≥ 1")
+    checks.count(n, "n_particles", checks.MAX_PARTICLES)
 
     clock = time.perf_counter()
     sim = PowderSim(design, config, seed=seed)

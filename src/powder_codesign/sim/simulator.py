@@ -17,6 +17,7 @@ from powder_codesign.sim.config import GRAVITY, SimConfig
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.particles import ParticleSystem
 from powder_codesign.sim.sdf_grid import SdfGrid
+from powder_codesign.utils import checks
 
 MAX_PITCH_DEG = 45.0
 
@@ -74,7 +75,7 @@ class PowderSim(ParticleSystem):
         super().__init__(_grid_for(design), config, pivot_x=a, body_a=a + t, body_c=c + t, body_b=b + t)
         self.design = design
         self.motion = motion_config or motion.MotionConfig()
-        self.rng = np.random.default_rng(seed)
+        self.rng = np.random.default_rng(None if seed is None else checks.seed(seed))
 
     def load(self, positions: np.ndarray, params: ParticleParams) -> None:
         super().load(positions, params)

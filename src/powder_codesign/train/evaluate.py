@@ -55,7 +55,7 @@ def evaluate(controller: Controller, design: ToolDesign | str, fidelity: str | F
         (``target_mg``, ``fill``, ``load_mg``), passed to ``gymnasium.make``.
     :param progress: called with the number of episodes finished after each episode.
     """
-    checks.number(episodes_per_material, "episodes_per_material", 1, integer=True)
+    checks.count(episodes_per_material, "episodes_per_material", checks.MAX_REPEATS)
     checks.seed(seed)
     if not callable(controller):
         raise InputError(f"controller: {controller!r} must be a function of the observation")

@@ -417,7 +417,8 @@ class TrainingRun:
                 return True
 
         n_envs = self.settings.n_envs
-        if not (isinstance(budget_episodes, int) and budget_episodes >= 1 and budget_episodes % n_envs == 0):
+        checks.count(budget_episodes, "budget_episodes", checks.MAX_EPISODES)
+        if budget_episodes % n_envs:
             raise InputError(f"budget_episodes: {budget_episodes!r} must be a positive multiple of n_envs ({n_envs})")
         extra = [] if callbacks is None else list(callbacks) if isinstance(callbacks, (list, tuple)) else [callbacks]
         if not all(isinstance(c, BaseCallback) for c in extra):

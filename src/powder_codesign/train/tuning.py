@@ -36,6 +36,7 @@ from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim.config import Fidelity
 from powder_codesign.train.baseline import GAIN_BOUNDS, ScriptedController
 from powder_codesign.train.evaluate import evaluate
+from powder_codesign.utils import checks
 from powder_codesign.utils.io import atomic_write_json, read_json
 
 #: The search's size by default: candidates (the defaults included) and episodes per material for each.
@@ -257,10 +258,9 @@ def tune_baseline(design: ToolDesign | str, *, task: TaskConfig | None = None,
     :param checkpoint: a JSON file written after every candidate; one there already is resumed (its settings
         must be these; *candidates* may be larger than its).
     """
-    for name, value, low in (("candidates", candidates, 1), ("episodes_per_material", episodes_per_material, 1),
-                             ("seed", seed, 0)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-            raise InputError(f"{name}: {value!r} must be an integer ≥ {low}")
+    checks.count(candidates, "candidates", checks.MAX_REPEATS)
+    checks.count(episodes_per_material, "episodes_per_material", checks.MAX_REPEATS)
+    checks.seed(seed)
     design = ToolDesign.preset(design) if isinstance(design, str) else design
     task = task or TaskConfig()
     tuning = BaselineTuning(design.key, Fidelity.parse(fidelity).value, task.to_dict(), int(candidates),

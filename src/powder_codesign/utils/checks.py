@@ -22,6 +22,25 @@ MAX_SEED = 2**32 - 1
 #: Characters a name may not hold: names become file and folder names.
 FORBIDDEN_IN_NAMES = ("/", "\\", "\0")
 
+#: Upper bounds of the counts that size a job. Each is far beyond what any run of the toolkit plans, so a larger
+#: value is a typo: refused at once, not an allocation that exhausts the memory or a job that cannot end.
+#: Particles in a load: 100 000 at 0.05 mg are 5 g, ~30 × what the largest tool (1.5 × 1.5) holds.
+MAX_PARTICLES = 100_000
+#: Training episodes in all (a run's budget, a search's or a demo's): the paper preset's search is 200 000;
+#: 10⁷ are years of training on one core.
+MAX_EPISODES = 10_000_000
+#: Episodes of one evaluation or tuning per powder, candidates of a tuning, repeats of a measurement.
+MAX_REPEATS = 100_000
+#: Steps of one dose (an episode is 10).
+MAX_STEPS = 1_000
+#: Trials in flight at once (Dask workers).
+MAX_WORKERS = 1_024
+
+
+def count(value: Any, field: str, high: int, low: int = 1) -> int:
+    """A count: an integer in *low* … *high* (one of the ``MAX_*`` bounds above)."""
+    return int(number(value, field, low, high, integer=True))
+
 
 def is_integer(value: Any) -> bool:
     """An integer, not a boolean (NumPy integers count)."""
@@ -51,11 +70,12 @@ def number(value: Any, field: str, low: float = -math.inf, high: float = math.in
     ok = (is_integer(value) if integer else is_number(value)) and math.isfinite(value) \
         and (low < value if low_open else low <= value) and (value < high if high_open else value <= high)
     if not ok:
-        raise InputError(f"{field}: {value!r} must be {kind} in {_interval(low, high, low_open, high_open)}")
+        raise InputError(f"{field}: {value!r} must be {kind} in {interval(low, high, low_open, high_open)}")
     return int(value) if integer else float(value)
 
 
-def _interval(low: float, high: float, low_open: bool, high_open: bool) -> str:
+def interval(low: float, high: float, low_open: bool = False, high_open: bool = False) -> str:
+    """The interval as text, e.g. ``[1, 100000]`` or ``(0, ∞)``."""
     left = "(" if low_open or low == -math.inf else "["
     right = ")" if high_open or high == math.inf else "]"
     return f"{left}{low:g}, {high:g}{right}".replace("inf", "∞")
