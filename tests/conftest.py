@@ -10,6 +10,7 @@ import pytest
 from powder_codesign import ToolDesign
 from powder_codesign.morphology import configuration_space
 from powder_codesign.morphology.presets import PRESETS
+from tests import arm_extras
 
 
 def random_designs(n: int, seed: int = 0) -> list[ToolDesign]:
@@ -44,3 +45,20 @@ def empty_user_library(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Non
     mp.setenv("POWDER_CODESIGN_DATA", str(tmp_path_factory.mktemp("user-data")))
     yield
     mp.undo()
+
+
+# ------------------------------------------------------------------------------ arm-driver skips (tests/arm_extras.py)
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    arm_extras.fail_if_required(outcome.get_result())
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    outcome = yield
+    arm_extras.fail_if_required(outcome.get_result())
+
+
+def pytest_terminal_summary(terminalreporter):
+    terminalreporter.write_line(arm_extras.summary_line(terminalreporter.stats))

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import click
@@ -90,19 +89,17 @@ def test_outputs_default_below_one_root():
             assert Path(out.default).parts[0] == str(OUTPUT_ROOT), path
 
 
-def test_help_is_fast_and_loads_nothing_heavy():
-    code = ("import sys, time; t = time.perf_counter()\n"
+def test_help_loads_nothing_heavy():
+    # its time is measured by benchmarks/cli_startup.py, not asserted here (no wall-clock bounds in tests)
+    code = ("import sys\n"
             "from powder_codesign.cli.main import main\n"
             "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
             "heavy = ['torch', 'matplotlib', 'numba', 'stable_baselines3', 'sklearn', 'ConfigSpace', 'smac', "
             "'powder_codesign.sim.kernels', 'powder_codesign.deploy']\n"
             "print([m for m in heavy if m in sys.modules], file=sys.stderr)")
-    started = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    wall = time.perf_counter() - started
     assert proc.returncode == 0 and "Commands:" in proc.stdout, proc.stderr
     assert proc.stderr.strip() == "[]"
-    assert wall < 2.0  # about 0.5 s on a quiet core (the goal is under 1 s; a loaded CI machine gets slack)
 
 
 def test_python_m_runs_the_command():

@@ -84,10 +84,14 @@ def test_a_dose_with_the_twin_on_the_simulated_balance(twin, tmp_path):
     assert "T" in pan.commands  # tared first
     assert seen == list(range(1, len(result.steps) + 1)) and 1 <= len(result.steps) <= 10
     assert result.tolerance_mg == pytest.approx(0.05)  # 5 × the display's 0.01 mg
-    if result.end_reason in ("done", "overdosed"):  # it stopped at the first stable reading ≥ target − tolerance
-        assert result.final_mg >= 4.0 - 0.05 and all(s.reading_mg < 4.0 - 0.05 for s in result.steps)
-    else:
-        assert result.end_reason == "steps exhausted" and len(result.steps) == 10
+    # free-flowing powder tipped 5° a step (up to 45°) and shaken hard gives 4 mg of its 15 mg within the ten
+    # steps, so the dose must end by its reading: it stopped at the first stable reading ≥ target − tolerance,
+    # "done" within the tolerance, "overdosed" beyond it. Running out of steps would be a failure here.
+    assert result.end_reason in ("done", "overdosed"), result.end_reason
+    assert len(result.steps) < 10 and result.final_mg >= 4.0 - 0.05
+    assert all(s.reading_mg < 4.0 - 0.05 for s in result.steps)  # no step was commanded after reaching it
+    within = abs(result.final_mg - 4.0) <= result.tolerance_mg
+    assert result.end_reason == ("done" if within else "overdosed"), (result.end_reason, result.final_mg)
     rows = read_log(tmp_path / "dose.jsonl")
     assert rows == [asdict(s) for s in result.steps] and result.log == str(tmp_path / "dose.jsonl")
     # the balance weighed the twin's dose: 0 after the tare, the dispensed mass at the end (0.01 mg display)

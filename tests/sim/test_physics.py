@@ -15,6 +15,7 @@ import pytest
 
 from powder_codesign import ToolDesign
 from powder_codesign.sim import PowderSim, fidelity_config, load_library, motion
+from powder_codesign.sim import kernels as K
 from powder_codesign.sim.aor import AorSetup, fit_heap_angle, measure_aor, pedestal_grid
 from powder_codesign.sim.config import GRAVITY
 from powder_codesign.sim.loading import brim_full_particles, scoop
@@ -149,19 +150,50 @@ def test_ten_maximal_steps_dose_15_mg_with_little_spill_and_the_fidelities_agree
     assert abs(low - in_vial) <= max(0.15 * in_vial, 1.5)
 
 
+class _Recording(PowderSim):
+    """The real simulator, keeping the rows of every schedule the kernel ran (an observer, not a stand-in)."""
+
+    executed: list[np.ndarray]
+
+    def advance(self, schedule: np.ndarray, begin: int, end: int, settle_from: int) -> int:
+        done = super().advance(schedule, begin, end, settle_from)
+        self.__dict__.setdefault("executed", []).append(np.array(schedule[begin:begin + done]))
+        return done
+
+
+def _derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Speed, acceleration and jerk of the sampled positions *x* by finite differences."""
+    v = np.diff(x) / dt
+    a = np.diff(v) / dt
+    return v, a, np.diff(a) / dt
+
+
 def test_no_commanded_motion_exceeds_the_arm_limits():
-    sim = _loaded(ToolDesign(), load_library()["salt"].parameter_sets[0], "low", fill=0.5)
+    design, params = ToolDesign(), load_library()["salt"].parameter_sets[0]
+    full = brim_full_particles(design, fidelity_config("low"))
+    sim = _Recording(design, fidelity_config("low"), seed=0)
+    sim.load(scoop(design, params, full, fidelity_config("low"))[: full // 2], params)
     config = motion.MotionConfig()
     with pytest.raises(motion.MotionLimitError, match="angular acceleration"):
         sim.incline(config.max_incline_deg() + 0.1)
     with pytest.raises(motion.MotionLimitError, match="acceleration"):
         sim.shake(config.max_shake_mm() + 0.1)
     assert sim.substep == 0  # refused before anything moved
-    sim.step(*MAX_STEP)
+    for action in [MAX_STEP, MAX_STEP, (-MAX_STEP[0], MAX_STEP[1]), MAX_STEP]:
+        sim.step(*action)
+    # the executed motion, measured from the positions the kernel was driven through (the pitch in rad, the
+    # shift along the tool axis in mm), not from the peaks the checks computed
+    rows = np.concatenate(sim.executed)
+    assert len(rows) == sim.substep
+    dt = sim.config.dt
+    omega, alpha, angular_jerk = _derivatives(rows[:, K.THETA], dt)
+    speed, acceleration, jerk = (d / 1000 for d in _derivatives(rows[:, K.SHIFT], dt))
     limits = config.limits
-    # the schedule the kernel ran has the analytic peaks that were checked
-    schedule = sim.shake_schedule(3.0)
-    assert np.abs(schedule[:, 5]).max() / 1000 == pytest.approx(sim.peaks.acceleration_m_s2, rel=0.01)
-    assert 0 < sim.peaks.acceleration_m_s2 <= limits.max_acceleration_m_s2
-    assert 0 < sim.peaks.jerk_m_s3 <= limits.max_jerk_m_s3
-    assert 0 < sim.peaks.angular_acceleration_rad_s2 <= limits.max_angular_acceleration_rad_s2
+    measured = {"speed_m_s": speed, "acceleration_m_s2": acceleration, "jerk_m_s3": jerk,
+                "angular_speed_rad_s": omega, "angular_acceleration_rad_s2": alpha,
+                "angular_jerk_rad_s3": angular_jerk}
+    for name, values in measured.items():
+        peak = float(np.abs(values).max())
+        assert 0 < peak <= getattr(limits, f"max_{name}") * (1 + 1e-9), name
+        # and the measured peak is the one the check computed (finite differences at 0.5 ms: within 2 %)
+        assert peak == pytest.approx(getattr(sim.peaks, name), rel=0.02), name

@@ -7,7 +7,6 @@ import dataclasses
 import io
 import math
 import re
-import time
 
 import numpy as np
 import pytest
@@ -45,12 +44,9 @@ def test_a_frame_is_an_image_of_the_renderer_shape_and_shows_powder_moving():
     sim = loaded_sim(n=300)
     renderer = FrameRenderer(sim.design, sim.config)
     snap = Snapshot.capture(sim)
-    start = time.perf_counter()
-    frame = renderer.render(snap)
-    elapsed = time.perf_counter() - start
+    frame = renderer.render(snap)  # its time: benchmarks/render_speed.py (no wall-clock bounds in tests)
     assert frame.dtype == np.uint8 and frame.shape == renderer.shape
     assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 20  # not blank
-    assert elapsed < 1.0  # about 0.08 s on one core; generous for loaded CI machines
     # the same instant with the powder lowered by 2 mm: only the powder differs
     moved = renderer.render(dataclasses.replace(snap, in_tool=snap.in_tool - np.array([0.0, 0.0, 2.0])))
     assert (moved != frame).any(axis=2).sum() > 100

@@ -162,20 +162,18 @@ def test_overflowing_neighbour_lists_are_an_error_not_silent():
         sim.hold(0.01)
 
 
-def test_the_same_run_gives_the_same_result_whatever_numbas_thread_count():
-    """The kernels are serial: the thread count numba is set to cannot change a result."""
-    import numba
+@pytest.mark.parametrize("module", ["powder_codesign.sim.kernels", "powder_codesign.sim.pairs",
+                                    "powder_codesign.sim.sdf_grid", "powder_codesign.morphology.collider"])
+def test_every_kernel_is_serial_so_numbas_thread_count_cannot_change_a_result(module):
+    """Results do not depend on numba's thread count because no kernel is compiled parallel (a parallel one
+    would also start OpenMP threads beside PyTorch's, morphology/collider.py). It replaces a test that ran the
+    same episode at 1 and 2 threads: with serial kernels it could not fail. A kernel made parallel must come
+    with a determinism test across thread counts instead."""
+    import importlib
 
-    design = ToolDesign()
-    config = fidelity_config("low")
-    bed = settled_bed(design, FREE, 400, config)
-    runs = []
-    for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
-        numba.set_num_threads(threads)
-        sim = PowderSim(design, config, seed=0)
-        sim.load(bed, FREE)
-        tilt_to(sim, 15.0)
-        runs.append((run_actions(sim, [(3.0, 3.0)] * 2), sim.pos.copy()))
-    numba.set_num_threads(1)
-    assert runs[0][0] == runs[1][0] and runs[0][0][-1].dispensed_mg > 0  # powder flowed out
-    assert np.array_equal(runs[0][1], runs[1][1])
+    from numba.core.registry import CPUDispatcher
+
+    kernels = {name: f for name, f in vars(importlib.import_module(module)).items() if isinstance(f, CPUDispatcher)}
+    assert kernels, module
+    parallel = sorted(name for name, f in kernels.items() if f.targetoptions.get("parallel"))
+    assert parallel == [], f"{module}: parallel kernels {parallel}"
