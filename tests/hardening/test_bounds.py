@@ -59,7 +59,8 @@ def test_every_numeric_option_is_bounded_by_the_one_check():
 def _beyond(option: click.Option) -> list[str]:
     """Values just outside the option's range, and those no range may hold."""
     t = option.type
-    values = ["nan", "inf", "-inf", "abc", ""] if not t.integer else ["1.5", "1e3", "abc", "", "9" * 30]
+    huge = "9" * 400  # beyond a float's range: an OverflowError once
+    values = ["nan", "inf", "-inf", "abc", "", huge] if not t.integer else ["1.5", "1e3", "abc", "", "9" * 30, huge]
     if math.isfinite(t.high):
         values.append(str(int(t.high) + 1 if t.integer else t.high * 1.01))
     if math.isfinite(t.low):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import sys
 from collections.abc import Iterable
 from typing import Any
 
@@ -67,11 +68,19 @@ def number(value: Any, field: str, low: float = -math.inf, high: float = math.in
     """A finite number (an integer with *integer*) in the interval from *low* to *high* (open at an end with
     *low_open* / *high_open*)."""
     kind = "an integer" if integer else "a finite number"
-    ok = (is_integer(value) if integer else is_number(value)) and math.isfinite(value) \
+    ok = (is_integer(value) if integer else is_number(value)) and _finite(value, integer) \
         and (low < value if low_open else low <= value) and (value < high if high_open else value <= high)
     if not ok:
         raise InputError(f"{field}: {value!r} must be {kind} in {interval(low, high, low_open, high_open)}")
     return int(value) if integer else float(value)
+
+
+def _finite(value: Any, integer: bool) -> bool:
+    """A finite number; a Python integer beyond a float's range (``10**400``) is finite as an integer, not as a
+    float (``math.isfinite`` would raise ``OverflowError`` on it)."""
+    if is_integer(value):
+        return integer or abs(value) <= sys.float_info.max
+    return math.isfinite(value)
 
 
 def interval(low: float, high: float, low_open: bool = False, high_open: bool = False) -> str:
