@@ -43,15 +43,28 @@ TYPED = st.one_of(st.text(max_size=8), st.floats().map(repr), st.integers(-10**2
                                    "-0", "1.", ".5", "1e3", "4294967296", "", " "]))
 
 
+REFUSED = object()
+
+
+def attempt(call, prefix: str = "", errors: type[Exception] | tuple[type[Exception], ...] = InputError,
+            contains: str = ""):
+    """*call()*, or :data:`REFUSED` when it raises one of *errors* whose message starts with *prefix* and holds
+    *contains* (counted as a Hypothesis event, so ``--hypothesis-show-statistics`` shows how many values were
+    refused); any other exception fails the test."""
+    try:
+        return call()
+    except errors as exc:
+        event("refused")
+        assert str(exc).startswith(prefix) and contains in str(exc), str(exc)
+        return REFUSED
+
+
 # ------------------------------------------------------------------------------ utils.checks
 @SETTINGS
 @given(value=VALUES, count=st.integers(1, 5))
 def test_a_seed_is_an_int_in_range_or_an_input_error(value, count):
-    try:
-        seed = checks.seed(value, count=count)
-    except InputError as exc:
-        event("refused")
-        assert str(exc).startswith("seed: ")
+    seed = attempt(lambda: checks.seed(value, count=count), "seed: ")
+    if seed is REFUSED:
         return
     assert type(seed) is int and seed >= 0 and seed + count - 1 <= checks.MAX_SEED
 
@@ -68,11 +81,10 @@ def test_a_seed_is_an_int_in_range_or_an_input_error(value, count):
 @example(value=10**400, low=0.0, span=math.inf, integer=True, low_open=False, high_open=False)
 def test_a_number_is_finite_and_within_its_bounds_or_an_input_error(value, low, span, integer, low_open, high_open):
     high = low + span if math.isfinite(low) else span
-    try:
-        x = checks.number(value, "x", low, high, low_open=low_open, high_open=high_open, integer=integer)
-    except InputError as exc:
-        event("refused")
-        assert str(exc).startswith("x: ") and checks.interval(low, high, low_open, high_open) in str(exc)
+    bounds = checks.interval(low, high, low_open, high_open)
+    x = attempt(lambda: checks.number(value, "x", low, high, low_open=low_open, high_open=high_open,
+                                      integer=integer), "x: ", contains=bounds)
+    if x is REFUSED:
         return
     assert (low < x if low_open else low <= x) and (x < high if high_open else x <= high)
     assert type(x) is int if integer else type(x) is float and math.isfinite(x)
@@ -81,10 +93,8 @@ def test_a_number_is_finite_and_within_its_bounds_or_an_input_error(value, low, 
 @SETTINGS
 @given(value=VALUES)
 def test_an_identifier_is_a_file_name_or_an_input_error(value):
-    try:
-        name = checks.identifier(value, "name")
-    except InputError:
-        event("refused")
+    name = attempt(lambda: checks.identifier(value, "name"))
+    if name is REFUSED:
         return
     assert isinstance(name, str) and name == name.strip() and name not in ("", ".", "..")
     assert not any(c in name for c in checks.FORBIDDEN_IN_NAMES)
@@ -94,11 +104,8 @@ def test_an_identifier_is_a_file_name_or_an_input_error(value):
 @given(text=st.one_of(st.text(max_size=12), st.lists(st.sampled_from(["a", "b", " ", "", "a "]), max_size=5)
                       .map(",".join)))
 def test_a_comma_list_has_distinct_non_empty_items_or_is_an_input_error(text):
-    try:
-        items = checks.comma_list(text, "--materials")
-    except InputError as exc:
-        event("refused")
-        assert str(exc).startswith("--materials: ")
+    items = attempt(lambda: checks.comma_list(text, "--materials"), "--materials: ")
+    if items is REFUSED:
         return
     assert items and len(set(items)) == len(items) and all(i and i == i.strip() for i in items)
     assert ",".join(items) == ",".join(p.strip() for p in text.split(","))
@@ -107,10 +114,8 @@ def test_a_comma_list_has_distinct_non_empty_items_or_is_an_input_error(text):
 @SETTINGS
 @given(value=st.one_of(VALUES, st.lists(st.lists(NUMBERS, min_size=0, max_size=4), max_size=3)))
 def test_points_are_finite_triples_or_an_input_error(value):
-    try:
-        p = checks.points(value, "points")
-    except InputError:
-        event("refused")
+    p = attempt(lambda: checks.points(value, "points"))
+    if p is REFUSED:
         return
     assert p.ndim == 2 and p.shape[1] == 3 and np.isfinite(p).all()
 
@@ -119,10 +124,8 @@ def test_points_are_finite_triples_or_an_input_error(value):
 @SETTINGS
 @given(text=TYPED)
 def test_the_seed_type_gives_a_seed_or_a_usage_error(text):
-    try:
-        seed = SEED.convert(text, None, None)
-    except click.BadParameter:
-        event("refused")
+    seed = attempt(lambda: SEED.convert(text, None, None), errors=click.BadParameter)
+    if seed is REFUSED:
         return
     assert type(seed) is int and 0 <= seed <= checks.MAX_SEED and int(text.strip()) == seed
 
@@ -132,10 +135,10 @@ def test_the_seed_type_gives_a_seed_or_a_usage_error(text):
 def test_every_numeric_option_of_every_command_parses_within_its_range_or_is_a_usage_error(option, text):
     path, param = option
     command = _command(path)
-    try:  # the command's real parser (click's make_context converts every value given), nothing runs
-        ctx = command.make_context(path[-1], [param.opts[0], text], resilient_parsing=False)
-    except click.UsageError:
-        event("refused")
+    # the command's real parser (click's make_context converts every value given), nothing runs
+    ctx = attempt(lambda: command.make_context(path[-1], [param.opts[0], text], resilient_parsing=False),
+                  errors=click.UsageError)
+    if ctx is REFUSED:
         return
     value, t = ctx.params[param.name], param.type
     assert isinstance(t, Bounded) and math.isfinite(value)
@@ -155,11 +158,8 @@ def _command(path: tuple[str, ...]) -> click.Command:
 def test_scripted_actions_parse_within_the_arms_limits_or_are_an_input_error(text):
     from powder_codesign.sim.rollout import action_limits
 
-    try:
-        actions = parse_actions(text)
-    except InputError as exc:
-        event("refused")
-        assert str(exc).startswith("actions")
+    actions = attempt(lambda: parse_actions(text), "actions")
+    if actions is REFUSED:
         return
     incline, shake = action_limits()
     assert actions and all(abs(a) <= incline and 0 <= s <= shake for a, s in actions)
@@ -177,10 +177,8 @@ UNIT_WEIGHTS = st.lists(st.floats(0, 1), min_size=3, max_size=3).filter(lambda w
 @SETTINGS
 @given(a=DESIGNS, b=DESIGNS, weights=st.one_of(UNIT_WEIGHTS, VALUES, st.lists(NUMBERS, min_size=3, max_size=3)))
 def test_similarity_is_in_the_unit_interval_or_an_input_error(a, b, weights):
-    try:
-        s = similarity(a, b, weights)
-    except InputError:
-        event("refused")
+    s = attempt(lambda: similarity(a, b, weights))
+    if s is REFUSED:
         return
     assert isinstance(a, ToolDesign) and isinstance(b, ToolDesign) and 0.0 <= s <= 1.0 + 1e-12
 
@@ -200,11 +198,10 @@ def env():
 @example(options={"target_mg": 0})
 @example(options={"parameter_set": 99})
 def test_reset_options_give_a_valid_start_or_an_input_error(env, options):
-    try:
-        obs, info = env.reset(seed=0, options=options)
-    except InputError:
-        event("refused")
+    started = attempt(lambda: env.reset(seed=0, options=options))
+    if started is REFUSED:
         return
+    obs, info = started
     assert options is None or (isinstance(options, dict) and set(options) <= set(RESET_OPTIONS))  # unknown: refused
     assert np.isfinite(obs).all() and info["target_mg"] > 0 and math.isfinite(info["target_mg"])
     assert info["material"] in env.library and 0 <= info["parameter_set"] < len(env.material.parameter_sets)
@@ -242,10 +239,8 @@ MATERIAL = _material()
 def test_a_material_library_file_reads_as_valid_powders_or_an_input_error(tmp_path_factory, materials, version):
     path = tmp_path_factory.mktemp("lib") / "lib.json"
     path.write_text(json.dumps({"version": version, "materials": materials}))  # NaN and ±inf as json writes them
-    try:
-        library = MaterialLibrary.read(path)
-    except InputError:
-        event("refused")
+    library = attempt(lambda: MaterialLibrary.read(path))
+    if library is REFUSED:
         return
     names = list(library)
     assert len(set(names)) == len(names) and all(checks.identifier(n, "name") == n for n in names)
