@@ -45,3 +45,67 @@ def test_json_output_is_strict_json_without_nan_or_infinity(capsys):
 
     assert json.loads(capsys.readouterr().out, parse_constant=refuse) == {"a": None, "b": [1.0, None, {"c": None}],
                                                                           "d": [2.5]}
+
+
+README = DOCS.parent / "README.md"
+
+
+def _flat(path: Path) -> str:
+    return " ".join(path.read_text(encoding="utf-8").split())
+
+
+def test_the_readme_states_the_tasks_action_range_steps_and_pitch_range():
+    from powder_codesign.sim.simulator import MAX_PITCH_DEG
+
+    text, task = _flat(README), TaskConfig()
+    match = re.search(r"pitch change ±([\d.]+)° and a shake of 0–([\d.]+) mm \(the pitch is kept in \[0°, "
+                      r"([\d.]+)°\].*?\); (\d+) steps", text)
+    assert match, "the README's task paragraph changed its wording"
+    assert (float(match[1]), float(match[2]), float(match[3]), int(match[4])) == (
+        task.max_incline_deg, task.max_shake_mm, MAX_PITCH_DEG, task.steps)
+
+
+def test_the_environments_docstring_states_the_tasks_scaling():
+    from powder_codesign.env.weighing import PowderWeighingEnv
+    from powder_codesign.sim.simulator import MAX_PITCH_DEG
+
+    text, task = " ".join(PowderWeighingEnv.__doc__.split()), TaskConfig()
+    incline = re.search(r"changes the pitch by ``a\[0\] × ([\d.]+)°``", text)
+    shake = re.search(r"retraction ``\(a\[1\] \+ 1\) / 2 × ([\d.]+) mm``", text)
+    pitch = re.search(r"pitch / ([\d.]+)°", text)
+    assert incline and shake and pitch, text
+    assert (float(incline[1]), float(shake[1]), float(pitch[1])) == (task.max_incline_deg, task.max_shake_mm,
+                                                                     MAX_PITCH_DEG)
+
+
+def test_the_readme_states_simulates_default_actions_and_step_timing():
+    from powder_codesign.sim.motion import MotionConfig
+    from powder_codesign.sim.rollout import DEFAULT_ACTIONS
+
+    text, timing = _flat(README), MotionConfig()
+    default = re.search(r"the default is (\w+) maximal steps, ([\d.]+)° and ([\d.]+) mm", text)
+    times = re.search(r"a ([\d.]+)° incline in ([\d.]+) s, a ([\d.]+) mm shake out and back in ([\d.]+) s each way",
+                      text)
+    assert default and times
+    words = {"ten": 10, "five": 5, "twenty": 20}
+    assert [(float(default[2]), float(default[3]))] * words[default[1]] == list(DEFAULT_ACTIONS)
+    assert (float(times[2]), float(times[4])) == (timing.incline_time, timing.retract_time) == (
+        timing.incline_time, timing.return_time)
+
+
+def test_the_docs_name_the_settings_a_resume_may_change():
+    from powder_codesign.search.config import RESUMABLE_FIELDS
+
+    text = _flat(DOCS / "search.md")
+    match = re.search(r"a resume must match, except ([\w, ]+?): otherwise", text)
+    assert match
+    assert set(re.split(r", | and ", match[1])) == set(RESUMABLE_FIELDS)
+
+
+def test_the_reliability_notes_count_the_bounded_options_as_the_command_tree_has_them():
+    from tests.hardening.test_bounds import NUMERIC, _commands
+
+    match = re.search(r"every int/float option of every command \((\d+) in (\d+) commands\)", _flat(DOCS /
+                                                                                              "reliability.md"))
+    assert match
+    assert (int(match[1]), int(match[2])) == (len(NUMERIC), len(list(_commands())))

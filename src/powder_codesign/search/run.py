@@ -7,7 +7,7 @@ from typing import Any
 
 from powder_codesign import __version__
 from powder_codesign.errors import InputError
-from powder_codesign.search.config import SearchConfig
+from powder_codesign.search.config import RESUMABLE_FIELDS, SearchConfig
 from powder_codesign.search.layout import RUN_FILE, TRIALS_FILE, RunLayout
 from powder_codesign.utils.io import atomic_write_json, read_json
 from powder_codesign.utils.lock import LOCK_FILE
@@ -38,9 +38,9 @@ def prepare_run(out: Path, config: SearchConfig, job: str, resume: bool, extra: 
                     if saved.get("extra", {}).get(k) != extra[k]]
         if changes:
             listed = "; ".join(f"{k} {a!r} -> {b!r}" for k, a, b in changes)
+            may = ", ".join(sorted(RESUMABLE_FIELDS))
             raise InputError(f"resume: the settings differ from those {str(out)!r} was started with ({listed}); "
-                             f"only total_episodes, workers and checkpoint_every may change (use a new --out "
-                             f"otherwise)")
+                             f"only {may} may change (use a new --out otherwise)")
     elif out.exists() and any(p.name not in (layout.grid.name, layout.base.name, LOCK_FILE) for p in out.iterdir()):
         raise InputError(f"out: {str(out)!r} exists and is not a run folder; choose an empty or new folder")
     if config.base_policy is not None:  # before run.json: a base that cannot serve leaves no run behind
