@@ -106,6 +106,7 @@ def test_a_dose_with_the_twin_on_the_simulated_balance(twin, tmp_path):
         assert row["stable"] and 0.0 <= row["pitch_deg"] <= 45.0 and 0.0 <= row["shake_mm"] <= 3.0
         wanted = STEP * row["action_incline"]  # kept within the pitch range [0°, 45°]
         assert row["incline_deg"] == pytest.approx(min(max(wanted, -row["pitch_deg"]), 45.0 - row["pitch_deg"]))
+        assert row["clamped_deg"] == pytest.approx(wanted - row["incline_deg"])
     assert result.to_dict()["steps"] == rows
 
 
@@ -191,6 +192,8 @@ def test_readings_wait_for_stability_within_a_bound_and_pitch_stays_in_range():
     # at pitch 0 a policy that tips back is kept level, as the environment keeps the pitch within [0°, 45°]
     back = dispense(TipBack(), ScriptedBalance([(1.0, True)]), PointRobot(), target_mg=5.0, steps=2)
     assert [(s.action_incline, s.incline_deg) for s in back.steps] == [(-1.0, 0.0), (-1.0, 0.0)]
+    assert [s.clamped_deg for s in back.steps] == [-STEP, -STEP]  # and the log says what was cut off
+    assert [s.clamped_deg for s in result.steps] == [0.0, 0.0, 0.0]
     assert back.error_mg == 4.0 and back.end_reason == "steps exhausted"
     with pytest.raises(ValueError, match="target_mg"):
         dispense(TiltUntilDone(), balance, robot, target_mg=0.0)

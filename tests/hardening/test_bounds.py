@@ -13,6 +13,7 @@ import pytest
 
 from powder_codesign.cli.common import Bounded
 from powder_codesign.cli.main import cli
+from powder_codesign.deploy import SimulatedRobot
 from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.search import SearchConfig
@@ -118,6 +119,7 @@ FREE = ParticleParams()
     (lambda: rollout(ToolDesign(), FREE, frames_per_step=51), "frames_per_step"),
     (lambda: tune_baseline("standard", candidates=checks.MAX_REPEATS + 1), "candidates"),
     (lambda: calibrate_material("x", 30.0, budget=10**9), "budget"),
+    (lambda: SimulatedRobot.from_design("standard", FREE, n_particles=checks.MAX_PARTICLES + 1), "n_particles"),
 ], ids=lambda v: v if isinstance(v, str) else "")
 def test_the_apis_counts_are_bounded(call, field):
     with pytest.raises(InputError, match=rf"^{field}: .* in \["):
@@ -132,7 +134,9 @@ def test_the_apis_counts_are_bounded(call, field):
     lambda seed: calibrate_material("x", 30.0, budget=1, seed=seed),
     lambda seed: check_library(load_library(), names=["salt"], seed=seed),
     lambda seed: tune_baseline("standard", candidates=1, seed=seed),
-], ids=["rollout", "PowderSim", "measure_aor", "calibrate_material", "check_library", "tune_baseline"])
+    lambda seed: SimulatedRobot.from_design("standard", FREE, n_particles=1, seed=seed),
+], ids=["rollout", "PowderSim", "measure_aor", "calibrate_material", "check_library", "tune_baseline",
+        "SimulatedRobot.from_design"])
 def test_every_seeded_entry_point_takes_only_seeds(make, seed):
     with pytest.raises(InputError, match=rf"^seed: .* {checks.MAX_SEED - 0}"):
         make(seed)

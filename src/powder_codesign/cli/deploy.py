@@ -70,7 +70,9 @@ def _balance_spec(text: str) -> str | None:
 def _step_line(r: dict[str, Any]) -> str:
     return (f"step {r['step']:2d}  reading {r['reading_mg']:8.2f} mg{'' if r['stable'] else ' (unstable)'}  "
             f"pitch {r['pitch_deg']:5.2f}°  action ({r['action_incline']:+.3f}, {r['action_shake']:+.3f})  "
-            f"incline {r['incline_deg']:+.2f}°  shake {r['shake_mm']:.2f} mm")
+            f"incline {r['incline_deg']:+.2f}°  shake {r['shake_mm']:.2f} mm"
+            + (f"  (clamped: {r['clamped_deg']:+.2f}° not sent, the pitch range ends there)"
+               if r.get("clamped_deg") else ""))
 
 
 @click.command("deploy")

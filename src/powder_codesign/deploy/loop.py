@@ -48,7 +48,8 @@ class StepRecord:
     """One logged step: the reading it acted on, the policy's action and the commands sent.
 
     ``pitch_deg`` is the pitch observed before the step; ``incline_deg`` the change commanded (the policy's
-    incline, kept within the robot's pitch range as the environment keeps the pitch within [0°, 45°]).
+    incline, kept within the robot's pitch range as the environment keeps the pitch within [0°, 45°]);
+    ``clamped_deg`` what was cut off (the policy's incline − ``incline_deg``; 0 when nothing was).
     """
 
     step: int
@@ -62,6 +63,7 @@ class StepRecord:
     action_shake: float
     incline_deg: float
     shake_mm: float
+    clamped_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -257,7 +259,8 @@ def dispense(policy: DosePolicy, balance: Balance, robot: Robot, target_mg: floa
             record = StepRecord(step=current, time=now, elapsed_s=round(time.monotonic() - started, 6),
                                 target_mg=target, reading_mg=reading.mass_mg, stable=reading.stable,
                                 pitch_deg=pitch, action_incline=decision.action[0], action_shake=decision.action[1],
-                                incline_deg=incline, shake_mm=decision.shake_mm)
+                                incline_deg=incline, shake_mm=decision.shake_mm,
+                                clamped_deg=decision.incline_deg - incline)
             records.append(record)
             if step_log is not None:
                 step_log.write(record)

@@ -21,6 +21,7 @@ from powder_codesign.sim.loading import load_settings, middle_load, settled_bed
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.motion import MotionConfig
 from powder_codesign.sim.simulator import MAX_PITCH_DEG, PowderSim, StepResult
+from powder_codesign.utils import checks
 
 
 class SimulatedRobot(Robot):
@@ -83,8 +84,7 @@ class SimulatedRobot(Robot):
         config = fidelity_config(fidelity)  # a bad fidelity is refused before a capacity is measured
         if n_particles is None:
             n_particles = middle_load(design)
-        if isinstance(n_particles, bool) or not isinstance(n_particles, int) or n_particles < 1:
-            raise ValueError(f"n_particles: {n_particles!r} must be an integer ≥ 1")
+        checks.count(n_particles, "n_particles", checks.MAX_PARTICLES)
         params = params or ParticleParams()
         sim = PowderSim(design, config, motion, seed=seed)
         sim.load(settled_bed(design, params, n_particles, load_settings(), seed=seed), params)
