@@ -115,3 +115,14 @@ def test_search_resume_with_the_same_settings_passes_the_check(tmp_path):
     prepare_run(Path(tmp_path), config, "search", resume=False)
     prepare_run(Path(tmp_path), SearchConfig(base_policy=None, grid_warm_start=False, total_episodes=5),
                 "search", resume=True)  # the budget may change
+
+
+@pytest.mark.parametrize("args, named", [
+    (["--materials", "nope"], "materials"),  # found when the environment is made, inside the run's lock
+    (["--episodes", "5"], "budget_episodes"),  # below the default learner's 10 demonstration episodes
+], ids=["unknown material", "below the demonstrations"])
+def test_a_training_refused_as_it_starts_leaves_no_folder(capsys, tmp_path, args, named):
+    out = tmp_path / "out"
+    code, _, err = cli_run(capsys, "train", "--episodes", "30", "--out", out, *args)
+    assert named in one_line_error(code, err)
+    assert not out.exists()  # before: <out>/<key>/seed-0/run.lock was left behind

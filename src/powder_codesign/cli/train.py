@@ -164,7 +164,7 @@ def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, w
     if warm_start is not None:
         donor = TrainingRun.from_folder(warm_start, "--warm-start")
         run.check_warm_start(donor, "--warm-start")  # on a run that exists it cannot apply: refused
-    writable_folder(run.folder, "--out")
+    writable_folder(run.folder, "--out", keep=False)  # train makes it, and removes it again if refused at once
     with progress_bar(episodes, "episode", f"train {design.key} seed {seed}") as bar:
         bar.update(min(run.episodes, episodes))
 

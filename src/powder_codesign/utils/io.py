@@ -40,10 +40,13 @@ def atomic_write_text(path: Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def writable_folder(path: str | Path, name: str) -> Path:
+def writable_folder(path: str | Path, name: str, keep: bool = True) -> Path:
     """Create the folder *path* if needed and check that a file can be written in it, before a long job
-    whose results go there; otherwise a ``ValueError`` naming the option *name*."""
+    whose results go there; otherwise a ``ValueError`` naming the option *name*. With *keep* false the
+    folders this call created are removed again after the check (the job creates them when it starts, and a
+    job refused before that leaves nothing behind)."""
     path = Path(path)
+    created = [p for p in (path, *path.parents) if not p.exists()]
     try:
         path.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=".write-test.", dir=path)
@@ -51,6 +54,9 @@ def writable_folder(path: str | Path, name: str) -> Path:
         os.unlink(tmp)
     except OSError as exc:
         raise InputError(f"{name}: {str(path)!r} is not a writable folder ({exc.strerror or exc})") from None
+    if not keep:
+        for p in created:  # innermost first
+            p.rmdir()
     return path
 
 
