@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import sys
 from collections.abc import Iterable
 from typing import Any
 
@@ -21,6 +22,25 @@ from powder_codesign.errors import InputError
 MAX_SEED = 2**32 - 1
 #: Characters a name may not hold: names become file and folder names.
 FORBIDDEN_IN_NAMES = ("/", "\\", "\0")
+
+#: Upper bounds of the counts that size a job. Each is far beyond what any run of the toolkit plans, so a larger
+#: value is a typo: refused at once, not an allocation that exhausts the memory or a job that cannot end.
+#: Particles in a load: 100 000 at 0.05 mg are 5 g, ~30 × what the largest tool (1.5 × 1.5) holds.
+MAX_PARTICLES = 100_000
+#: Training episodes in all (a run's budget, a search's or a demo's): the paper preset's search is 200 000;
+#: 10⁷ are years of training on one core.
+MAX_EPISODES = 10_000_000
+#: Episodes of one evaluation or tuning per powder, candidates of a tuning, repeats of a measurement.
+MAX_REPEATS = 100_000
+#: Steps of one dose (an episode is 10).
+MAX_STEPS = 1_000
+#: Trials in flight at once (Dask workers).
+MAX_WORKERS = 1_024
+
+
+def count(value: Any, field: str, high: int, low: int = 1) -> int:
+    """A count: an integer in *low* … *high* (one of the ``MAX_*`` bounds above)."""
+    return int(number(value, field, low, high, integer=True))
 
 
 def is_integer(value: Any) -> bool:
@@ -48,14 +68,23 @@ def number(value: Any, field: str, low: float = -math.inf, high: float = math.in
     """A finite number (an integer with *integer*) in the interval from *low* to *high* (open at an end with
     *low_open* / *high_open*)."""
     kind = "an integer" if integer else "a finite number"
-    ok = (is_integer(value) if integer else is_number(value)) and math.isfinite(value) \
+    ok = (is_integer(value) if integer else is_number(value)) and _finite(value, integer) \
         and (low < value if low_open else low <= value) and (value < high if high_open else value <= high)
     if not ok:
-        raise InputError(f"{field}: {value!r} must be {kind} in {_interval(low, high, low_open, high_open)}")
+        raise InputError(f"{field}: {value!r} must be {kind} in {interval(low, high, low_open, high_open)}")
     return int(value) if integer else float(value)
 
 
-def _interval(low: float, high: float, low_open: bool, high_open: bool) -> str:
+def _finite(value: Any, integer: bool) -> bool:
+    """A finite number; a Python integer beyond a float's range (``10**400``) is finite as an integer, not as a
+    float (``math.isfinite`` would raise ``OverflowError`` on it)."""
+    if is_integer(value):
+        return integer or abs(value) <= sys.float_info.max
+    return math.isfinite(value)
+
+
+def interval(low: float, high: float, low_open: bool = False, high_open: bool = False) -> str:
+    """The interval as text, e.g. ``[1, 100000]`` or ``(0, ∞)``."""
     left = "(" if low_open or low == -math.inf else "["
     right = ")" if high_open or high == math.inf else "]"
     return f"{left}{low:g}, {high:g}{right}".replace("inf", "∞")
