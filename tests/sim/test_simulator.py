@@ -7,6 +7,7 @@ import pytest
 
 from powder_codesign import ToolDesign
 from powder_codesign.env.task import TaskConfig
+from powder_codesign.errors import InputError
 from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config, load_library
 from powder_codesign.sim.loading import brim_full_particles, lattice_fill, overlap_stats, settled_bed
 from powder_codesign.sim.motion import MotionLimitError
@@ -177,3 +178,9 @@ def test_every_kernel_is_serial_so_numbas_thread_count_cannot_change_a_result(mo
     assert kernels, module
     parallel = sorted(name for name, f in kernels.items() if f.targetoptions.get("parallel"))
     assert parallel == [], f"{module}: parallel kernels {parallel}"
+
+
+def test_a_bed_with_a_bad_seed_is_refused_naming_the_field():
+    params = load_library()["salt"].parameter_sets[0]
+    with pytest.raises(InputError, match="seed"):
+        settled_bed(ToolDesign.preset("standard"), params, 10, fidelity_config("low"), seed=-1)

@@ -47,3 +47,9 @@ def test_a_stickier_wall_holds_the_layer_to_a_steeper_tilt():
 def test_bad_stairs_are_refused_naming_the_field():
     with pytest.raises(InputError, match="stair_deg"):
         slide_onset(load_library()["salt"].parameter_sets[0], fidelity_config("low"), stair_deg=0)
+
+
+@pytest.mark.parametrize("seed", [-1, 2**32, 1.5])
+def test_a_bad_seed_is_refused_naming_the_field(seed):
+    with pytest.raises(InputError, match="seed"):
+        slide_onset(load_library()["salt"].parameter_sets[0], fidelity_config("low"), seed=seed)

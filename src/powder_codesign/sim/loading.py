@@ -154,6 +154,7 @@ def settled_bed(design: ToolDesign, params: ParticleParams, n: int, config: SimC
     """Positions (n, 3) of *n* particles at rest in the level tool, from the cache or freshly settled."""
     from powder_codesign.sim.simulator import PowderSim
 
+    seed = checks.seed(seed)
     path = cache_dir() / f"{design.key}" / f"{_bed_key(design, params, n, config, seed)}.npy"
     if use_cache and path.exists():
         try:

@@ -78,6 +78,7 @@ def slide_onset(params: ParticleParams, config: SimConfig, layers: int = 2, star
     *stop_deg* (each a 0.05 s incline, then *hold_s* of holding) and return the first tilt at which the
     layer's centre moved more than a grain radius down the plate during the hold (or lost a tenth of its
     grains over the edge)."""
+    seed = checks.seed(seed)
     layers = checks.number(layers, "layers", 1, 8, integer=True)
     checks.number(stair_deg, "stair_deg", 0.0, 10.0, low_open=True)
     checks.number(start_deg, "start_deg", 0.0, 90.0)
