@@ -1,4 +1,4 @@
-"""Simulator speed: time per 10-step episode (ten maximal steps: incline 3°, shake 3 mm) on one core, per
+"""Simulator speed: time per 10-step episode (ten maximal steps: incline 5°, shake 3 mm) on one core, per
 powder and fidelity, at half and at the default load (90 % of the standard tool's measured capacity) and,
 as "double", the largest grid bowl (d1.1-w1.1, 2.2× the standard tool's capacity) at its default load
 (twice the standard tool's load does not fit in it); with particle-substeps per second.
