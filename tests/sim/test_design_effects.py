@@ -1,8 +1,9 @@
 """The design effects the bench showed (SPEC §2.2, issue 29), in the task as posed: the load a scoop leaves
 (a 90 % fill of the design's capacity, spike walls included), ten maximal feasible steps (5°, 3 mm), the mean
-over three beds (parameter sets 0–2), low fidelity only (high fidelity steps alike and was not run here).
+over three beds (parameter sets 0–2), in both fidelities (they step alike; high fidelity waits longer for the
+powder to rest).
 Measured (docs/sim.md, "The design effects"): a full ring holds back salt and sugar, sand only within the
-beds' scatter; a larger bowl doses more coarsely. Slow: about 20 rollouts, 5 minutes."""
+beds' scatter; a larger bowl doses more coarsely. Slow: about 20 rollouts per fidelity, 5 minutes each."""
 
 from __future__ import annotations
 
@@ -16,12 +17,13 @@ from powder_codesign.sim import load_library
 from tests.sim.test_physics import MAX_STEP, _loaded
 
 SETS = (0, 1, 2)
+FIDELITIES = ("low", "high")
 
 
 @cache
-def doses(design: str, material: str, parameter_set: int) -> tuple[float, ...]:
+def doses(design: str, material: str, parameter_set: int, fidelity: str) -> tuple[float, ...]:
     """The mass that has left the tool after each of ten maximal steps (mg)."""
-    sim = _loaded(ToolDesign.preset(design), load_library()[material].parameter_sets[parameter_set], "low")
+    sim = _loaded(ToolDesign.preset(design), load_library()[material].parameter_sets[parameter_set], fidelity)
     out = []
     for _ in range(10):
         result = sim.step(*MAX_STEP)
@@ -29,26 +31,28 @@ def doses(design: str, material: str, parameter_set: int) -> tuple[float, ...]:
     return tuple(out)
 
 
-def released(design: str, material: str) -> float:
-    return float(np.mean([doses(design, material, k)[-1] for k in SETS]))
+def released(design: str, material: str, fidelity: str) -> float:
+    return float(np.mean([doses(design, material, k, fidelity)[-1] for k in SETS]))
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("fidelity", FIDELITIES)
 @pytest.mark.parametrize("material", ["salt", "sugar"])
-def test_a_full_spike_ring_releases_less_than_the_same_bowl_without_spikes(material):
+def test_a_full_spike_ring_releases_less_than_the_same_bowl_without_spikes(material, fidelity):
     """Measured: salt 31.3 against 36.8 mg, sugar 19.8 against 30.6 mg. Not asked of sand, whose difference
     is within the beds' scatter of about 2 mg (42.7 against 43.5 mg; 43.8 against 43.8 mg from beds of the
     90 % load settled alone): SPEC §2.2 asks it of every powder, and the twin does not meet that (issue 29)."""
-    assert released("grid-d1.1-w1.1-full", material) < released("grid-d1.1-w1.1-none", material)
+    assert released("grid-d1.1-w1.1-full", material, fidelity) < released("grid-d1.1-w1.1-none", material, fidelity)
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("fidelity", FIDELITIES)
 @pytest.mark.parametrize("material", ["sand", "salt"])
-def test_a_larger_bowl_doses_in_coarser_steps(material):
+def test_a_larger_bowl_doses_in_coarser_steps(material, fidelity):
     """The largest per-step increment of ten maximal steps, mean over three beds: the 1.1 × 1.1 open bowl's
     is more than 1.5 times the 0.7 × 0.7's (measured 8.9 against 5.3 mg for sand, 7.6 against 4.3 mg for
     salt)."""
     def coarsest(design: str) -> float:
-        return float(np.mean([np.max(np.diff([0.0, *doses(design, material, k)])) for k in SETS]))
+        return float(np.mean([np.max(np.diff([0.0, *doses(design, material, k, fidelity)])) for k in SETS]))
 
     assert coarsest("grid-d1.1-w1.1-none") > 1.5 * coarsest("grid-d0.7-w0.7-none")
