@@ -31,8 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from powder_codesign import ToolDesign
-from powder_codesign.sim import PowderSim, SimConfig, fidelity_config, load_library
-from powder_codesign.sim.library import CALIBRATION_FIELDS, MaterialLibrary
+from powder_codesign.sim import PowderSim, load_library
+from powder_codesign.sim.library import MaterialLibrary
 from powder_codesign.sim.loading import LOAD_MODELS, load_particles, scoop
 from powder_codesign.sim.materials import DYNAMIC_RATIO
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS
@@ -52,11 +52,6 @@ def variant_name(wall_friction: float | None, shake_mm: float, library: Path | N
     return ", ".join(parts) or "default"
 
 
-def solver_settings(fidelity: str, library: MaterialLibrary) -> SimConfig:
-    """The *fidelity*'s settings with the solver fields *library* was calibrated at."""
-    return fidelity_config(fidelity).replace(**{f: getattr(library.settings, f) for f in CALIBRATION_FIELDS})
-
-
 def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, fidelity: str,
             fill: float = DEFAULT_FILL, wall_friction: float | None = None, shake_mm: float = MAX_SHAKE_MM,
             library: MaterialLibrary | None = None) -> dict:
@@ -68,10 +63,10 @@ def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, f
     if wall_friction is not None:
         params = replace(params, wall_friction_static=wall_friction,
                          wall_friction_dynamic=DYNAMIC_RATIO * wall_friction)
-    low = solver_settings("low", library)
+    low = library.solver_config("low")
     full = load_particles(design, model)
     n = max(1, round(fill * full))
-    sim = PowderSim(design, solver_settings(fidelity, library), seed=0)
+    sim = PowderSim(design, library.solver_config(fidelity), seed=0)
     sim.load(scoop(design, params, n, low)[:n], params)
     start = time.perf_counter()
     doses = []

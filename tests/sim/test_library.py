@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import pytest
 
+from powder_codesign.errors import InputError
+from powder_codesign.sim import fidelity_config
 from powder_codesign.sim.calibrate import ACCEPT_DEG, SHIPPED, check_library
 from powder_codesign.sim.library import MaterialLibrary, calibration_settings
 
@@ -34,3 +36,13 @@ def test_a_library_set_re_measures_within_2_degrees(name):
     best = errors.index(min(errors))
     (row,) = check_library(library, names=[name], sets=[best], seed=31_000, repeats=6)
     assert row.ok, f"{name}: set {best} re-measured {row.angles_deg} against {row.target_deg}"
+
+
+def test_a_library_gives_each_fidelity_the_solver_settings_it_was_calibrated_at():
+    library = MaterialLibrary(settings=fidelity_config("low").replace(shock=0.0, iterations=4))
+    low, high = library.solver_config("low"), library.solver_config("high")
+    assert (low.shock, low.iterations, high.shock, high.iterations) == (0.0, 4, 0.0, 4)
+    assert high.balance and not low.balance  # the rest is the fidelity's own
+    library.check(high)
+    with pytest.raises(InputError, match="shock"):
+        library.check(fidelity_config("high"))

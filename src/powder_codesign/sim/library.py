@@ -200,6 +200,11 @@ class MaterialLibrary(Mapping[str, Material]):
                                {n: self.sources[n] for n in names if n in self.sources})
 
     # ------------------------------------------------------------------------------ validity
+    def solver_config(self, fidelity: str | Fidelity = Fidelity.LOW) -> SimConfig:
+        """The *fidelity*'s settings with the solver fields these powders were calibrated at (for a library
+        calibrated at other settings than the shipped one's, e.g. to compare solvers)."""
+        return fidelity_config(fidelity).replace(**{f: getattr(self.settings, f) for f in CALIBRATION_FIELDS})
+
     def check(self, config: SimConfig) -> None:
         """Refuse to run at solver settings *config* other than those the powders were calibrated at."""
         changed = _differences(self.settings, config)
