@@ -22,31 +22,26 @@ from scipy.spatial import cKDTree
 
 from powder_codesign.sim import load_library, motion
 from powder_codesign.sim.particles import ParticleSystem
-from powder_codesign.sim.sdf_grid import SdfGrid
+from powder_codesign.sim.sdf_grid import SdfGrid, box_distance
 
 LENGTH, WIDTH, WEIR, SIDE, PLATE, WALL = 8.0, 4.0, 0.8, 4.0, 0.5, 0.5  # mm
 GRAINS = 1160
 
 
-def _box(points: np.ndarray, lo: list[float], hi: list[float]) -> np.ndarray:
-    lo_, hi_ = np.asarray(lo), np.asarray(hi)
-    d = np.abs(points - (lo_ + hi_) / 2) - (hi_ - lo_) / 2
-    return np.linalg.norm(np.maximum(d, 0.0), axis=-1) + np.minimum(d.max(axis=-1), 0.0)
-
-
 def box_grid(spacing: float = 0.1, margin: float = 0.8) -> SdfGrid:
     """The open box (floor top at z = 0, weir at x = 0, the box behind it at x < 0), tabulated."""
-    lo = np.array([-LENGTH - WALL - margin, -WIDTH / 2 - WALL - margin, -PLATE - margin])
-    hi = np.array([WALL + margin, WIDTH / 2 + WALL + margin, SIDE + margin])
-    shape = np.ceil((hi - lo) / spacing).astype(int) + 1
-    g = np.stack(np.meshgrid(*[lo[i] + spacing * np.arange(shape[i]) for i in range(3)], indexing="ij"), axis=-1)
     y0, y1 = -WIDTH / 2 - WALL, WIDTH / 2 + WALL
-    parts = [_box(g, [-LENGTH - WALL, y0, -PLATE], [WALL, y1, 0.0]),  # floor
-             _box(g, [0.0, y0, -PLATE], [WALL, y1, WEIR]),  # weir
-             _box(g, [-LENGTH - WALL, y0, -PLATE], [-LENGTH, y1, SIDE]),  # back wall
-             _box(g, [-LENGTH - WALL, WIDTH / 2, -PLATE], [WALL, y1, SIDE]),
-             _box(g, [-LENGTH - WALL, y0, -PLATE], [WALL, -WIDTH / 2, SIDE])]
-    return SdfGrid(np.minimum.reduce(parts).astype(np.float32), lo, float(spacing))
+
+    def distance(g: np.ndarray) -> np.ndarray:
+        parts = [box_distance(g, [-LENGTH - WALL, y0, -PLATE], [WALL, y1, 0.0]),  # floor
+                 box_distance(g, [0.0, y0, -PLATE], [WALL, y1, WEIR]),  # weir
+                 box_distance(g, [-LENGTH - WALL, y0, -PLATE], [-LENGTH, y1, SIDE]),  # back wall
+                 box_distance(g, [-LENGTH - WALL, WIDTH / 2, -PLATE], [WALL, y1, SIDE]),
+                 box_distance(g, [-LENGTH - WALL, y0, -PLATE], [WALL, -WIDTH / 2, SIDE])]
+        return np.minimum.reduce(parts)
+
+    return SdfGrid.tabulate(distance, [-LENGTH - WALL - margin, y0 - margin, -PLATE - margin],
+                            [WALL + margin, y1 + margin, SIDE + margin], spacing)
 
 
 def fill(radius: float, kind: str, seed: int = 0) -> np.ndarray:

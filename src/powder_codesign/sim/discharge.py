@@ -55,21 +55,21 @@ def silo_grid(silo: Silo, orifice_mm: float, spacing: float = 0.1, margin: float
     """The silo's signed distance (negative inside the solid) with a centred orifice of *orifice_mm*
     diameter (0: closed), tabulated like a tool's."""
     outer = silo.radius + silo.wall
-    lo = np.array([-outer - margin, -outer - margin, -silo.plate - margin])
-    hi = np.array([outer + margin, outer + margin, silo.height + margin])
-    shape = np.ceil((hi - lo) / spacing).astype(int) + 1
-    gx, gy, gz = np.meshgrid(*[lo[i] + spacing * np.arange(shape[i]) for i in range(3)], indexing="ij")
-    rho = np.hypot(gx, gy)
 
-    def ring(r0: float, r1: float, z0: float, z1: float) -> np.ndarray:
-        """Exact signed distance of the solid of revolution r0 ≤ ρ ≤ r1, z0 ≤ z ≤ z1 (a box in (ρ, z))."""
-        dr = np.maximum(r0 - rho, rho - r1)
-        dz = np.maximum(z0 - gz, gz - z1)
-        return np.hypot(np.maximum(dr, 0.0), np.maximum(dz, 0.0)) + np.minimum(np.maximum(dr, dz), 0.0)
+    def distance(points: np.ndarray) -> np.ndarray:
+        rho, z = np.hypot(points[..., 0], points[..., 1]), points[..., 2]
 
-    plate = ring(orifice_mm / 2.0, outer, -silo.plate, 0.0)
-    side = ring(silo.radius, outer, -silo.plate, silo.height)
-    return SdfGrid(np.minimum(plate, side).astype(np.float32), lo.astype(np.float64), float(spacing))
+        def ring(r0: float, r1: float, z0: float, z1: float) -> np.ndarray:
+            """Exact signed distance of the solid of revolution r0 ≤ ρ ≤ r1, z0 ≤ z ≤ z1 (a box in (ρ, z))."""
+            dr = np.maximum(r0 - rho, rho - r1)
+            dz = np.maximum(z0 - z, z - z1)
+            return np.hypot(np.maximum(dr, 0.0), np.maximum(dz, 0.0)) + np.minimum(np.maximum(dr, dz), 0.0)
+
+        return np.minimum(ring(orifice_mm / 2.0, outer, -silo.plate, 0.0),
+                          ring(silo.radius, outer, -silo.plate, silo.height))
+
+    return SdfGrid.tabulate(distance, [-outer - margin, -outer - margin, -silo.plate - margin],
+                            [outer + margin, outer + margin, silo.height + margin], spacing)
 
 
 @dataclass(frozen=True)

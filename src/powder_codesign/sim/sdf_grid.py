@@ -7,6 +7,7 @@ In the tool frame the tool does not move, so its analytic collider is tabulated 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,20 +28,34 @@ class SdfGrid:
     spacing: float
 
     @classmethod
+    def tabulate(cls, distance: Callable[[np.ndarray], np.ndarray], lo: Sequence[float], hi: Sequence[float],
+                 spacing: float = 0.1) -> SdfGrid:
+        """Tabulate *distance* (points (nx, ny, nz, 3) → signed distances (nx, ny, nz)) on the grid of
+        *spacing* from the corner *lo* to at least *hi* (mm)."""
+        lo_ = np.asarray(lo, dtype=np.float64)
+        shape = np.ceil((np.asarray(hi, dtype=np.float64) - lo_) / spacing).astype(int) + 1
+        axes = [lo_[i] + spacing * np.arange(shape[i]) for i in range(3)]
+        points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+        return cls(np.asarray(distance(points)).reshape(tuple(shape)).astype(np.float32), lo_, float(spacing))
+
+    @classmethod
     def for_design(cls, design: ToolDesign, spacing: float = 0.1, margin: float = 1.0) -> SdfGrid:
         """Tabulate *design*'s collider (bowl and spikes, no handle) with *margin* mm around it."""
         a, b, c = design.semi_axes
         t = design.geometry.t
         top = float(design.spike_heights().max())
-        lo = np.array([-a - t - margin, -b - t - margin, -c - t - margin])
-        hi = np.array([a + t + margin, b + t + margin, top + margin])
-        shape = np.ceil((hi - lo) / spacing).astype(int) + 1
-        axes = [lo[i] + spacing * np.arange(shape[i]) for i in range(3)]
-        gx, gy, gz = np.meshgrid(*axes, indexing="ij")
-        points = np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()])
         geom = design.geometry
-        values = tool_sdf_many(points, geom.collider_shape(include_handle=False), geom.collider_rects())
-        return cls(values.reshape(shape).astype(np.float32), lo.astype(np.float64), float(spacing))
+        shape, rects = geom.collider_shape(include_handle=False), geom.collider_rects()
+        return cls.tabulate(lambda p: tool_sdf_many(p.reshape(-1, 3), shape, rects),
+                            [-a - t - margin, -b - t - margin, -c - t - margin],
+                            [a + t + margin, b + t + margin, top + margin], spacing)
+
+
+def box_distance(points: np.ndarray, lo: Sequence[float], hi: Sequence[float]) -> np.ndarray:
+    """Exact signed distance of *points* (..., 3) to the solid axis-aligned box from *lo* to *hi* (mm)."""
+    lo_, hi_ = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    d = np.abs(points - (lo_ + hi_) / 2) - (hi_ - lo_) / 2
+    return np.linalg.norm(np.maximum(d, 0.0), axis=-1) + np.minimum(d.max(axis=-1), 0.0)
 
 
 @njit(cache=True, error_model="numpy")

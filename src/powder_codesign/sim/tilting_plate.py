@@ -22,7 +22,7 @@ from powder_codesign.sim import motion
 from powder_codesign.sim.config import SimConfig
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.particles import ParticleSystem
-from powder_codesign.sim.sdf_grid import SdfGrid
+from powder_codesign.sim.sdf_grid import SdfGrid, box_distance
 from powder_codesign.utils import checks
 
 PLATE_HALF_MM = (8.0, 5.0)  # half length (down the slope) and half width of the plate
@@ -33,13 +33,8 @@ PLATE_THICKNESS_MM = 0.5
 def plate_grid(spacing: float = 0.1, margin: float = 0.8, headroom: float = 4.0) -> SdfGrid:
     """The signed distance of a flat plate (top face at z = 0), tabulated like a tool's."""
     (hx, hy), t = PLATE_HALF_MM, PLATE_THICKNESS_MM
-    lo = np.array([-hx - margin, -hy - margin, -t - margin])
-    hi = np.array([hx + margin, hy + margin, headroom])
-    shape = np.ceil((hi - lo) / spacing).astype(int) + 1
-    gx, gy, gz = np.meshgrid(*[lo[i] + spacing * np.arange(shape[i]) for i in range(3)], indexing="ij")
-    d = np.stack([np.abs(gx) - hx, np.abs(gy) - hy, np.maximum(-t - gz, gz)], axis=-1)
-    values = np.linalg.norm(np.maximum(d, 0.0), axis=-1) + np.minimum(d.max(axis=-1), 0.0)
-    return SdfGrid(values.astype(np.float32), lo, float(spacing))
+    return SdfGrid.tabulate(lambda p: box_distance(p, [-hx, -hy, -t], [hx, hy, 0.0]),
+                            [-hx - margin, -hy - margin, -t - margin], [hx + margin, hy + margin, headroom], spacing)
 
 
 def layer(radius: float, layers: int, side: int = 13, seed: int = 0) -> np.ndarray:
