@@ -121,7 +121,7 @@ def main(argv: list[str] | None = None) -> None:
                         help="a material library file (its powders at its solver settings; default: the shipped)")
     args = parser.parse_args(argv)
     variant = variant_name(args.wall_friction, args.shake_mm, args.library)
-    library = load_library(args.library) if args.library else None
+    library = load_library(args.library)  # the shipped library (with the user's) unless a file is given
     path = args.out / "rows.jsonl"
     args.out.mkdir(parents=True, exist_ok=True)
     rows = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
