@@ -210,7 +210,9 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
                     continue
                 sx = sy = sz = 0.0
                 fx = fy = fz = 0.0
+                cx = cy = cz = 0.0
                 count = 0
+                pulls = 0
                 for k in range(min(nbr_count[i], max_nbr)):
                     j = nbr[i, k]
                     if it == 0:
@@ -253,16 +255,20 @@ def _run_substeps_impl(pos, vel, state, removal, schedule, settings, material, g
                             fy -= share * f * ty
                             fz -= share * f * tz
                         count += 1
-                    elif coh > 0.0:
+                    elif coh > 0.0:  # cohesive pulls are averaged apart from the contacts
                         gap = dist - d0
-                        sx -= share * coh * gap * nx
-                        sy -= share * coh * gap * ny
-                        sz -= share * coh * gap * nz
-                        count += 1
+                        cx -= share * coh * gap * nx
+                        cy -= share * coh * gap * ny
+                        cz -= share * coh * gap * nz
+                        pulls += 1
                 if count > 0:
                     delta[i, 0] = sor * (sx + fx) / count
                     delta[i, 1] = sor * (sy + fy) / count
                     delta[i, 2] = sor * (sz + fz) / count
+                if pulls > 0:
+                    delta[i, 0] += sor * cx / pulls
+                    delta[i, 1] += sor * cy / pulls
+                    delta[i, 2] += sor * cz / pulls
             for i in prange(n):
                 if state[i] != IN_SCENE:
                     continue

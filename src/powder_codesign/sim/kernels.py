@@ -116,6 +116,8 @@ class Scratch(NamedTuple):
     pred: np.ndarray  # (n, 3) predicted positions
     delta: np.ndarray  # (n, 3) summed corrections of a pass
     count: np.ndarray  # (n,) contacts contributing to them
+    pull: np.ndarray  # (n, 3) summed cohesive pulls of a pass (averaged apart from the contacts)
+    pull_count: np.ndarray  # (n,) pairs contributing to them
     inv_mass: np.ndarray  # (n,) shock-propagation inverse mass
     normal: np.ndarray  # (n, 3) tool SDF gradient at the prediction
     near_start: np.ndarray  # (n + 1,) int64 row offsets of the near pairs (select_near), rows as in Pairs
@@ -145,7 +147,8 @@ class Frame(NamedTuple):
 
 def make_scratch(n: int, capacity: int) -> Scratch:
     """Work arrays for *n* particles and a pair list of *capacity*."""
-    return Scratch(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), np.ones(n), np.zeros((n, 3)),
+    return Scratch(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3)), np.zeros(n), np.ones(n),
+                   np.zeros((n, 3)),
                    np.zeros(n + 1, dtype=np.int64), np.zeros(capacity, dtype=np.int64),
                    np.zeros(capacity, dtype=np.int64), np.zeros(capacity, dtype=np.int64), np.zeros(1, dtype=np.int64))
 
@@ -300,9 +303,12 @@ def solve_contacts(p: Particles, sc: Scratch, pairs: Pairs, solver: Solver, mat:
     d0 = 2.0 * solver.radius
     reach2 = reach(solver, mat) ** 2
     pred, delta, count, w = sc.pred, sc.delta, sc.count, sc.inv_mass
+    pull_sum, pull_count = sc.pull, sc.pull_count
     pos, pen0, slip = p.pos, pairs.pen0, pairs.slip
     delta[:, :] = 0.0
     count[:] = 0.0
+    pull_sum[:, :] = 0.0
+    pull_count[:] = 0.0
     for i in range(pred.shape[0]):
         for q in range(sc.near_start[i], sc.near_start[i + 1]):
             j, k = sc.near_j[q], sc.near_k[q]
@@ -331,9 +337,17 @@ def solve_contacts(p: Particles, sc: Scratch, pairs: Pairs, solver: Solver, mat:
                     cx -= fr * tx
                     cy -= fr * ty
                     cz -= fr * tz
-            elif mat.cohesion > 0.0:
+            elif mat.cohesion > 0.0:  # a pull, averaged apart: it must not dilute the contacts' corrections
                 pull = -mat.cohesion * (dist - d0)
-                cx, cy, cz = pull * nx, pull * ny, pull * nz
+                pull_sum[i, 0] += share_i * pull * nx
+                pull_sum[i, 1] += share_i * pull * ny
+                pull_sum[i, 2] += share_i * pull * nz
+                pull_sum[j, 0] -= share_j * pull * nx
+                pull_sum[j, 1] -= share_j * pull * ny
+                pull_sum[j, 2] -= share_j * pull * nz
+                pull_count[i] += 1.0
+                pull_count[j] += 1.0
+                continue
             else:
                 continue
             delta[i, 0] += share_i * cx
@@ -359,6 +373,11 @@ def solve_walls(p: Particles, sc: Scratch, solver: Solver, mat: Material) -> flo
             continue
         scale = sor / count[i] if count[i] > 0.0 else 0.0
         ddx, ddy, ddz = scale * delta[i, 0], scale * delta[i, 1], scale * delta[i, 2]
+        if sc.pull_count[i] > 0.0:
+            pscale = sor / sc.pull_count[i]
+            ddx += pscale * sc.pull[i, 0]
+            ddy += pscale * sc.pull[i, 1]
+            ddz += pscale * sc.pull[i, 2]
         px, py, pz = pred[i, 0] + ddx, pred[i, 1] + ddy, pred[i, 2] + ddz
         wx, wy, wz = normal[i, 0], normal[i, 1], normal[i, 2]
         wall = p.wall[i] + wx * ddx + wy * ddy + wz * ddz
