@@ -7,7 +7,7 @@ marginal (by quadrature over fixed normal draws). The GP models the AoR itself, 
 test ever run is useful for every target: `build_library` shares one history across materials.
 
 K parameter sets are kept per material: distinct evaluated points ranked by the GP's posterior mean (a
-single test scatters by 1–2° between seeds), each re-measured with fresh seeds (the mean of three tests)
+single test scatters by 1–2° between seeds), each re-measured with fresh seeds (the mean of six tests)
 and kept only if that re-measurement is within ±2° of the target; it is what the library reports.
 
 Parameters searched (friction_dynamic and wall_friction_dynamic are tied to their static values;
@@ -63,7 +63,7 @@ ACCEPT_DEG = 2.0  # a kept set must re-measure within this of the target
 OVERFLOW_AOR = 70.0  # recorded for a powder so sticky that the heap overflows the neighbour lists
 DISTINCT = 0.02  # two points closer than this in the unit cube are the same point
 BUDGET = 36  # AoR tests of Bayesian optimisation per material (the shipped library's)
-REPEATS = 3  # a re-measurement averages this many AoR tests (one scatters by 1.3–1.8° sd between seeds)
+REPEATS = 6  # a re-measurement averages this many AoR tests (one scatters by 1.3–1.8° sd between seeds)
 
 # (name, low, high, log scale)
 SPACE: tuple[tuple[str, float, float, bool], ...] = (
@@ -269,15 +269,19 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
     next_seed = 1000 * seed + len(history)
     init = qmc.Sobol(len(SPACE), scramble=True, seed=seed).random(max(0, n_init - len(eligible())))
     for i in range(budget):
+        # a cohesive powder searches its angle with cohesion and, every other test, by friction alone: the
+        # bed check below decides between them (at the production stepping it keeps friction, measured)
+        line = 0.0 if i % 2 == 1 else limit
         if i < len(init):
-            u = _constrained(init[i], limit, wall)
+            u = _constrained(init[i], line, wall)
         else:
             gp = _fit_gp(history, seed)
-            best = min(abs(e.aor_deg - aor_deg) for e in eligible())
+            best = min((abs(e.aor_deg - aor_deg) for e in eligible() if e.params.cohesion <= line + 1e-12),
+                       default=math.inf)
             pool = qmc.Sobol(len(SPACE), scramble=True, seed=int(rng.integers(1 << 31))).random(1024)
             near = [np.array(e.u) for e in sorted(eligible(), key=lambda e: abs(e.aor_deg - aor_deg))[:5]]
             local = np.concatenate([c + rng.normal(0.0, 0.06, size=(100, len(SPACE))) for c in near])
-            pool = _constrained(np.clip(np.concatenate([pool, local]), 0.0, 1.0), limit, wall)
+            pool = _constrained(np.clip(np.concatenate([pool, local]), 0.0, 1.0), line, wall)
             u = pool[int(np.argmax(_expected_improvement(gp, pool, aor_deg, best, draws)))]
         history.append(_evaluate(u, next_seed, config))
         next_seed += 1
@@ -289,8 +293,10 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
     # fixed and no cohesion, that is an interval of friction); a set is kept only if a fresh-seed
     # re-measurement (mean of REPEATS tests) lands within ±2°
     gp = _fit_gp(history, seed)
-    candidates = [Evaluation(tuple(float(x) for x in u), params_from_unit(u), -1, float(a))
-                  for u, a in spread_points(gp, aor_deg, 3 * k, limit, wall, seed)]
+    spread = spread_points(gp, aor_deg, 3 * k, limit, wall, seed)
+    if limit > 0.0:  # and the same angle by friction alone, whose beds pass the bed check where cohesion's fail
+        spread += spread_points(gp, aor_deg, 3 * k, 0.0, wall, seed + 1)
+    candidates = [Evaluation(tuple(float(x) for x in u), params_from_unit(u), -1, float(a)) for u, a in spread]
     candidates += [e for e in select_sets(eligible(), aor_deg, 3 * k, gp)
                    if all(np.linalg.norm(np.subtract(e.u, c.u)) >= DISTINCT / 4 for c in candidates)]
     chosen, remeasured, rejected, far = [], [], [], []
@@ -309,6 +315,7 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
             rejected.append((abs(angle - aor_deg), e, angle))
         if len(chosen) == k:
             break
+    passed = len(chosen)  # within ±2° and through the bed check
     for _, e, angle in sorted(rejected, key=lambda r: r[0])[: k - len(chosen)]:  # too few: the closest others
         chosen.append(e)
         remeasured.append(angle)
@@ -317,7 +324,7 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
         remeasured.append(_measure_mean(e.params, config, 20_000 + 1000 * seed + j))
     within = sum(abs(a - aor_deg) <= ACCEPT_DEG for a in remeasured)
     stderr_log(f"[{name} {aor_deg:.0f}°] done in {time.perf_counter() - start:.0f} s: {within}/{len(chosen)} "
-               f"within ±2°, re-measured mean {np.mean(remeasured):.1f}°")
+               f"within ±2°, {passed} of them through the bed check too, re-measured mean {np.mean(remeasured):.1f}°")
     lo, hi = IN_DISTRIBUTION
     exact = {"wall_friction_static": wall, "wall_friction_dynamic": DYNAMIC_RATIO * wall}  # not the unit cube's
     return Material(name=name, aor_deg=float(aor_deg), parameter_sets=tuple(replace(e.params, **exact) for e in chosen),
