@@ -78,16 +78,18 @@ def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, f
 
 
 def table(rows: list[dict]) -> str:
-    """Per model, size and powder: full ring against no spikes (mean over the sets measured for both)."""
+    """Per variant, fidelity, model, size and powder: full ring against no spikes (mean over the sets
+    measured for both)."""
     by = {}
     for r in rows:
-        key = (r.get("variant", "default"), r["model"], r.get("fill", DEFAULT_FILL), r["size"], r["material"])
+        key = (r.get("variant", "default"), r["fidelity"], r["model"], r.get("fill", DEFAULT_FILL), r["size"],
+               r["material"])
         by.setdefault((*key, r["ring"]), []).append(r)
-    lines = ["| variant | load model | fill | size | powder | load full / none (mg) | released full / none "
+    lines = ["| variant | fidelity | load model | fill | size | powder | load full / none (mg) | released full / none "
              "(mg, mean ± sd over sets) | full < none in | largest step full / none (mg) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for (*key, ring), full in sorted(by.items()):
-        variant, model, fill, size, material = key
+        variant, fidelity, model, fill, size, material = key
         if ring != "full" or (*key, "none") not in by:
             continue
         none = {r["parameter_set"]: r for r in by[(*key, "none")]}
@@ -99,7 +101,7 @@ def table(rows: list[dict]) -> str:
         step = [max(np.diff([0.0, *p[k]["doses_mg"]])) for k in (0, 1) for p in pairs]
         half = len(pairs)
         loads = f"{pairs[0][0]['load_mg']:.1f} / {pairs[0][1]['load_mg']:.1f}"
-        lines.append(f"| {variant} | {model} | {fill:g} | {size} | {material} | {loads} "
+        lines.append(f"| {variant} | {fidelity} | {model} | {fill:g} | {size} | {material} | {loads} "
                      f"| {rf.mean():.1f} ± {rf.std():.1f} / {rn.mean():.1f} ± {rn.std():.1f} | "
                      f"{int(np.sum(rf < rn))} of {half} | {np.mean(step[:half]):.1f} / {np.mean(step[half:]):.1f} |")
     return "\n".join(lines) + "\n"

@@ -75,7 +75,9 @@ def test_info_observation_and_load_scaling():
     full = brim_full_particles(ToolDesign(), fidelity_config("low"))
     assert (lo_s, hi_s) == (round(0.8 * full), full)
     assert 40.0 < lo_s * 0.05 < hi_s * 0.05 < 80.0  # mg: a micro-spoon's scoop
-    assert lo_b == pytest.approx(lo_s * ratio, abs=1) and hi_b == pytest.approx(hi_s * ratio, abs=1)
+    # both counts are rounded: the standard's 80 % before the scaling (up to half a particle, times ratio),
+    # the scaled capacity and its 80 % after it (half a particle each)
+    assert lo_b == pytest.approx(lo_s * ratio, abs=1 + ratio / 2) and hi_b == pytest.approx(hi_s * ratio, abs=1)
 
 
 def test_a_load_in_mg_overrides_the_fill_and_scales_with_capacity():

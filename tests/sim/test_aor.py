@@ -137,9 +137,32 @@ def test_a_set_whose_bed_compresses_is_not_kept():
     # SPEC §2.2: every kept set settles into a brim-full bed below 2 % mean and 10 % max overlap; a strongly
     # cohesive powder pulls its bed tighter than a free-flowing one
     config = fidelity_config("low")
-    free = bed_overlap(ParticleParams(friction_static=0.15, friction_dynamic=0.12, wall_friction_static=0.4,
-                                      wall_friction_dynamic=0.32), config)
+    free = bed_overlap(ParticleParams(friction_static=0.21, friction_dynamic=0.168, wall_friction_static=0.36,
+                                      wall_friction_dynamic=0.288), config)  # the shipped sand's
     sticky = bed_overlap(ParticleParams(friction_static=0.05, friction_dynamic=0.04, cohesion=0.5,
                                         wall_friction_static=0.5, wall_friction_dynamic=0.4), config)
     assert free[0] < BED_MEAN_OVERLAP and free[1] < BED_MAX_OVERLAP
     assert sticky[0] > free[0] and not (sticky[0] < BED_MEAN_OVERLAP and sticky[1] < BED_MAX_OVERLAP)
+
+
+def test_a_weak_cohesion_does_not_soften_a_bed():
+    # a pull of vanishing stiffness must not change how hard the contacts push: averaged together with the
+    # contacts, each cohesive neighbour diluted their correction (a cohesion of 0.005 raised the mean overlap
+    # from 1.6 % to 2.5 %); averaged apart, it changes it by about 1 %
+    config = fidelity_config("low")
+    dry, weak = (bed_overlap(ParticleParams(friction_static=0.36, friction_dynamic=0.288, cohesion=c,
+                                            wall_friction_static=0.47, wall_friction_dynamic=0.376), config)
+                 for c in (0.0, 0.005))
+    assert abs(weak[0] - dry[0]) < 0.1 * dry[0]
+
+
+def test_a_cohesive_powder_is_also_searched_by_friction_alone():
+    # every other test of a cohesive powder's search has no cohesion, so that the bed check can choose the
+    # friction-only sets where the cohesive ones compress their beds (a tiny budget: two tests, one set)
+    from powder_codesign.sim.calibrate import calibrate_material
+
+    history: list = []
+    material = calibrate_material("sticky", 45.0, k=1, budget=2, seed=3, config=fidelity_config("low"),
+                                  history=history, n_init=2)
+    assert history[0].params.cohesion > 0.0 and history[1].params.cohesion == 0.0
+    assert len(material.parameter_sets) == 1

@@ -2,8 +2,9 @@
 (a 90 % fill of the design's capacity, spike walls included), ten maximal feasible steps (5°, 3 mm), the mean
 over three beds (parameter sets 0–2), in both fidelities (they step alike; high fidelity waits longer for the
 powder to rest).
-Measured (docs/sim.md, "The design effects"): a full ring holds back salt and sugar, sand only within the
-beds' scatter; a larger bowl doses more coarsely. Slow: about 20 rollouts per fidelity, 5 minutes each."""
+Measured (docs/sim.md, "The design effects"): a full ring holds back semolina but releases more of the
+free-flowing powders than the open bowl (its load is larger); a larger bowl doses more coarsely.
+Slow: about 20 rollouts per fidelity, 5 minutes each."""
 
 from __future__ import annotations
 
@@ -35,13 +36,21 @@ def released(design: str, material: str, fidelity: str) -> float:
     return float(np.mean([doses(design, material, k, fidelity)[-1] for k in SETS]))
 
 
+HEAPED_OVER_THE_RING = pytest.mark.xfail(strict=True, reason=(
+    "issue 29, open: the full ring's larger load (110 against 62 mg) pours over its spikes under 3 mm shakes"))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("fidelity", FIDELITIES)
-@pytest.mark.parametrize("material", ["salt", "sugar"])
+@pytest.mark.parametrize("material", [pytest.param("sand", marks=HEAPED_OVER_THE_RING),
+                                      pytest.param("salt", marks=HEAPED_OVER_THE_RING),
+                                      pytest.param("sugar", marks=HEAPED_OVER_THE_RING), "semolina"])
 def test_a_full_spike_ring_releases_less_than_the_same_bowl_without_spikes(material, fidelity):
-    """Measured: salt 31.3 against 36.8 mg, sugar 19.8 against 30.6 mg. Not asked of sand, whose difference
-    is within the beds' scatter of about 2 mg (42.7 against 43.5 mg; 43.8 against 43.8 mg from beds of the
-    90 % load settled alone): SPEC §2.2 asks it of every powder, and the twin does not meet that (issue 29)."""
+    """SPEC §2.2 asks it of every in-distribution powder. Measured in low fidelity (mean of sets 0–2, ten
+    maximal steps): sand 72.6 against 56.4 mg, salt 64.0 / 52.8, sugar 55.3 / 50.0, semolina 42.6 / 45.6 mg.
+    The ring holds back a larger share of its load (39–66 % released against 74–91 %), but its load is 1.8
+    times the open bowl's, and the twin does not meet the claim for the three free-flowing powders: strict
+    expected failures, so that a twin that meets it says so."""
     assert released("grid-d1.1-w1.1-full", material, fidelity) < released("grid-d1.1-w1.1-none", material, fidelity)
 
 

@@ -39,9 +39,9 @@ def test_a_library_set_re_measures_within_2_degrees(name):
 
 
 def test_a_library_gives_each_fidelity_the_solver_settings_it_was_calibrated_at():
-    library = MaterialLibrary(settings=fidelity_config("low").replace(shock=0.0, iterations=4))
+    library = MaterialLibrary(settings=fidelity_config("low").replace(shock=1.0, iterations=4))
     low, high = library.solver_config("low"), library.solver_config("high")
-    assert (low.shock, low.iterations, high.shock, high.iterations) == (0.0, 4, 0.0, 4)
+    assert (low.shock, low.iterations, high.shock, high.iterations) == (1.0, 4, 1.0, 4)
     assert high.balance and not low.balance  # the rest is the fidelity's own
     library.check(high)
     with pytest.raises(InputError, match="shock"):

@@ -102,23 +102,37 @@ def test_a_heap_flattens_under_shaking_and_faster_when_shaken_harder():
 
 
 # ------------------------------------------------------------------------------------------ the spoon
-def _pour_onset_deg(material: str, seed: int = 0) -> float:
-    """The pitch at which a brim-full standard tool, tilted 3° at a time without shaking, first loses 1 mg."""
+@cache
+def _tilted(material: str, seed: int) -> tuple[float, float]:
+    """(the pitch at which a brim-full standard tool, tilted 3° at a time to 45° without shaking, first loses
+    1 mg; the fraction of its load lost by 45°), for bed *seed* of the powder's first parameter set."""
     params = load_library()[material].parameter_sets[0]
     sim = _loaded(ToolDesign(), params, "low", fill=1.0, seed=seed)
+    load = sim.n_initial * sim.config.particle_mass_mg
+    onset = math.inf
     while math.degrees(sim.pitch) < 45.0 - 1e-9:
         result = sim.step(3.0, 0.0)
-        if result.dispensed_mg + result.spilled_mg >= 1.0:
-            return math.degrees(sim.pitch)
-    return math.inf
+        if math.isinf(onset) and result.dispensed_mg + result.spilled_mg >= 1.0:
+            onset = math.degrees(sim.pitch)
+    return onset, (result.dispensed_mg + result.spilled_mg) / load
 
 
-def test_without_shaking_sand_pours_from_a_full_tool_before_45_degrees_and_before_semolina():
-    # the onset is an avalanche's: two runs that agree to 1e-9 mm up to 27° part at the first avalanche,
-    # and over twelve settled beds sand's onset ranged over 39–45° (once not by 45°): the median of three
-    sand = float(np.median([_pour_onset_deg("sand", seed) for seed in range(3)]))
-    assert sand < 45.0
-    assert sand < _pour_onset_deg("semolina")
+@pytest.mark.parametrize("material", ["sand", "salt", "sugar"])
+def test_without_shaking_a_full_tool_pours_once_the_tilt_exceeds_the_angle_of_repose(material):
+    # a brim-full bed's surface is level with the rim, so it fails once the tilt passes the angle at which the
+    # powder stands (Coulomb's repose plane; the free-flowing powders, whose heap angle is their friction's):
+    # the first 3° step at or past the AoR, median of three beds (measured 30°, 33°, 36° for 28°, 32°, 36°)
+    aor = load_library()[material].aor_deg
+    onset = float(np.median([_tilted(material, seed)[0] for seed in range(3)]))
+    assert aor - 3.0 < onset <= aor + 3.0
+
+
+def test_without_shaking_a_full_tool_tilted_to_45_degrees_pours_most_of_its_sand_and_less_of_semolina():
+    # sand is 17° past its angle of repose at 45°: the powder above the repose plane through the lip, about
+    # 70 % of a brim-full micro-spoon, avalanches out (measured 70–74 % over three beds); semolina (41°) loses less
+    sand = [_tilted("sand", seed)[1] for seed in range(3)]
+    assert min(sand) > 0.5
+    assert _tilted("semolina", 0)[1] < min(sand)
 
 
 @pytest.mark.slow

@@ -126,19 +126,20 @@ def test_settings_files_round_trip_and_name_bad_fields(tmp_path):
 
 def test_learning_happens_at_a_small_scale(tmp_path, monkeypatch):
     """A free-flowing powder (it pours from a few degrees of pitch, so random actions dose and are rewarded):
-    after 15 episodes the deterministic policy errs far less than the untrained one, which stays level and
-    doses nothing."""
+    after 25 episodes the deterministic policy errs far less than the untrained one, which stays level and
+    doses nothing (measured: 1.28 mg after 15 episodes, 0.07 after 25, 0.15 after 35; with shock propagation,
+    before issue 29, the powder poured more slowly and 15 episodes sufficed)."""
     monkeypatch.setenv("POWDER_CODESIGN_DATA", str(tmp_path / "data"))
     slick = Material("slick", 15.0, parameter_sets=(ParticleParams.from_friction(0.02, 0.0, 0.1),),
                      in_distribution=False, note="a test powder")
     MaterialLibrary.shipped().updated([slick], path=user_path()).write()
     task = TaskConfig(load_mg=(6.0, 8.0), target_mg=2.0, materials=("slick",))
     settings = LearnerSettings(net_arch=(64, 64), batch_size=64, learning_starts_episodes=3, gradient_steps=8)
-    run = TrainingRun(tmp_path / "runs", "standard", seed=0, task=task, settings=settings, checkpoint_every=15)
+    run = TrainingRun(tmp_path / "runs", "standard", seed=0, task=task, settings=settings, checkpoint_every=25)
     untrained = run._new_model(run.make_env())
     protocol = {"task": task, "episodes_per_material": 3, "seed": 7}
     before = evaluate(lambda o: untrained.predict(o, deterministic=True)[0], "standard", **protocol).score
-    run.train(15, progress=False)
+    run.train(25, progress=False)
     after = evaluate(run.controller(), "standard", **protocol).score
     assert before == pytest.approx(2.0, abs=0.05)  # dispensed (next to) nothing
     assert after < 0.6 * before

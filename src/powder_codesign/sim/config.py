@@ -55,7 +55,7 @@ class SimConfig:
     dt: float = 1.0 / 2000.0
     iterations: int = 3
     sor: float = 1.7
-    shock: float = 1.0
+    shock: float = 0.0
     skin: float = 0.5
     max_neighbours: int = 32
     rest_speed: float = 5.0
@@ -119,8 +119,11 @@ class SimConfig:
 # so a material calibrated at one setting flows differently at another (measured: the same powder and
 # script dispensed 7.2 mg at 1 ms / 3 iterations and 1.7 mg at 0.5 ms / 4 iterations). Chosen by
 # measurement (docs/sim.md): 0.5 ms with 3 iterations keeps the brim-full beds of the micro-spoon below
-# 2 % mean and 10 % max overlap, sand included (about 0.9 % / 5 %; 1 ms with 3 iterations: 3.7 % / 15 %,
-# with 6: 1.7 % / 17 %). "Small steps" (1/3 ms, one iteration) packs as well but its single Jacobi pass
+# 2 % mean and 10 % max overlap (sand about 1.6 % / 8.7 % without shock propagation; 0.5 ms with 2
+# iterations: 2.7 % / 15 %; 1 ms with 3: 7.6 % / 53 %, with 8: 2.4 % / 14 %: a bed's compression grows
+# as dt² over the iterations). Shock propagation is off: it packed the beds tighter (0.9 % / 5 %) but held
+# a tilted layer's weight off the grains at the lip, so the tool kept its powder far past the AoR.
+# "Small steps" (1/3 ms, one iteration) packs as well but its single Jacobi pass
 # cannot hold a heap: the AoR test gives 10–16° for any friction up to 1. High fidelity adds the balance
 # (settling response and noise) and waits longer for the powder to come to rest.
 class Fidelity(str, Enum):
