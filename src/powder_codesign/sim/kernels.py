@@ -307,8 +307,9 @@ def solve_contacts(p: Particles, sc: Scratch, pairs: Pairs, solver: Solver, mat:
     pos, pen0, slip = p.pos, pairs.pen0, pairs.slip
     delta[:, :] = 0.0
     count[:] = 0.0
-    pull_sum[:, :] = 0.0
-    pull_count[:] = 0.0
+    if mat.cohesion > 0.0:  # without cohesion the pulls are never written: they stay zero from make_scratch
+        pull_sum[:, :] = 0.0
+        pull_count[:] = 0.0
     for i in range(pred.shape[0]):
         for q in range(sc.near_start[i], sc.near_start[i + 1]):
             j, k = sc.near_j[q], sc.near_k[q]
