@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import zlib
 
 import numpy as np
 import pytest
@@ -42,10 +43,18 @@ def _cavity_points(design: ToolDesign, rng: np.random.Generator, n: int = 200) -
     return p[:n]
 
 
-@pytest.mark.parametrize("name", list(ALL_TEST_DESIGNS))
+#: The default run's share of the designs (about a second each): the named designs of the bench and the
+#: searches, and the first 12 random ones. The grid's other designs and the other random ones run with the slow
+#: tests (make test-all).
+EVERYDAY = {"preset:standard", *(f"preset:config-{i}" for i in range(1, 10)),
+            *(f"preset:{p}bohb-{c}" for p in ("", "sim") for c in "abc"), *(f"random:{i}" for i in range(12))}
+
+
+@pytest.mark.parametrize("name", [name if name in EVERYDAY else pytest.param(name, marks=pytest.mark.slow)
+                                  for name in ALL_TEST_DESIGNS])
 def test_mesh_is_one_watertight_body_and_the_same_solid_as_the_collider(name):
     design = ALL_TEST_DESIGNS[name]
-    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))  # str's hash() changes from process to process
     mesh = design.mesh(layer_height=None)
     assert mesh.is_watertight and mesh.is_winding_consistent and mesh.is_volume
     assert len(mesh.split(only_watertight=False)) == 1
