@@ -7,7 +7,7 @@ import pytest
 
 from powder_codesign import ToolDesign
 from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config
-from powder_codesign.sim.loading import settled_bed
+from powder_codesign.sim.loading import brim_full_particles, scoop, settled_bed
 from tests.conftest import fresh_bed_cache
 
 FREE = ParticleParams(friction_static=0.1, friction_dynamic=0.08, wall_friction_static=0.1,
@@ -28,6 +28,21 @@ def loaded_sim(design: ToolDesign | str = "standard", params: ParticleParams = F
     config = fidelity_config(fidelity)
     sim = PowderSim(design, config, seed=seed)
     sim.load(settled_bed(design, params, n, fidelity_config("low"), seed=seed), params)
+    return sim
+
+
+#: The task's largest action: 5° of incline, a 3 mm shake.
+MAX_STEP = (5.0, 3.0)
+
+
+def scooped_sim(design: ToolDesign, params: ParticleParams, fidelity: str, fill: float = 0.9, seed: int = 0
+                ) -> PowderSim:
+    """A simulator whose *design* is loaded as the task loads it: the lowest *fill* of its brim-full
+    (capacity) bed, settled at the load's settings, bed *seed*."""
+    low = fidelity_config("low")
+    full = brim_full_particles(design, low)
+    sim = PowderSim(design, fidelity_config(fidelity), seed=0)
+    sim.load(scoop(design, params, full, low, seed=seed)[:round(fill * full)], params)
     return sim
 
 

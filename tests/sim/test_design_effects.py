@@ -15,7 +15,7 @@ import pytest
 
 from powder_codesign import ToolDesign
 from powder_codesign.sim import load_library
-from tests.sim.test_physics import MAX_STEP, _loaded
+from tests.sim.conftest import MAX_STEP, scooped_sim
 
 SETS = (0, 1, 2)
 FIDELITIES = ("low", "high")
@@ -24,7 +24,7 @@ FIDELITIES = ("low", "high")
 @cache
 def doses(design: str, material: str, parameter_set: int, fidelity: str) -> tuple[float, ...]:
     """The mass that has left the tool after each of ten maximal steps (mg)."""
-    sim = _loaded(ToolDesign.preset(design), load_library()[material].parameter_sets[parameter_set], fidelity)
+    sim = scooped_sim(ToolDesign.preset(design), load_library()[material].parameter_sets[parameter_set], fidelity)
     out = []
     for _ in range(10):
         result = sim.step(*MAX_STEP)

@@ -21,27 +21,17 @@ from powder_codesign.sim.config import GRAVITY
 from powder_codesign.sim.loading import brim_full_particles, scoop
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.particles import ParticleSystem
+from tests.sim.conftest import MAX_STEP, scooped_sim
 
 IN_DISTRIBUTION = ("sand", "salt", "sugar", "semolina")
-MAX_STEP = (5.0, 3.0)  # the task's largest action: 5° of incline, a 3 mm shake
 SHAKE_TIME = 0.05  # each way, s
-
-
-def _loaded(design: ToolDesign, params: ParticleParams, fidelity: str, fill: float = 0.9, seed: int = 0
-            ) -> PowderSim:
-    low = fidelity_config("low")
-    full = brim_full_particles(design, low)
-    n = round(fill * full)
-    sim = PowderSim(design, fidelity_config(fidelity), seed=0)
-    sim.load(scoop(design, params, full, low, seed=seed)[:n], params)
-    return sim
 
 
 @cache
 def max_steps(design: str, material: str, parameter_set: int, fidelity: str) -> tuple[float, float, float]:
     """(in vial, spilled, left the tool) in mg after 10 maximal steps from a 90 % fill."""
     params = load_library()[material].parameter_sets[parameter_set]
-    sim = _loaded(ToolDesign.preset(design), params, fidelity)
+    sim = scooped_sim(ToolDesign.preset(design), params, fidelity)
     for _ in range(10):
         result = sim.step(*MAX_STEP)
     return result.dispensed_mg, result.spilled_mg, result.dispensed_mg + result.spilled_mg
@@ -103,14 +93,14 @@ def test_a_heap_flattens_under_shaking_and_faster_when_shaken_harder():
 
 # ------------------------------------------------------------------------------------------ the spoon
 @cache
-def _tilted(material: str, seed: int) -> tuple[float, float]:
-    """(the pitch at which a brim-full standard tool, tilted 3° at a time to 45° without shaking, first loses
-    1 mg; the fraction of its load lost by 45°), for bed *seed* of the powder's first parameter set."""
+def _tilted(material: str, seed: int, to_deg: float) -> tuple[float, float]:
+    """(the pitch at which a brim-full standard tool, tilted 3° at a time to *to_deg* without shaking, first
+    loses 1 mg; the fraction of its load lost by then), for bed *seed* of the powder's first parameter set."""
     params = load_library()[material].parameter_sets[0]
-    sim = _loaded(ToolDesign(), params, "low", fill=1.0, seed=seed)
+    sim = scooped_sim(ToolDesign(), params, "low", fill=1.0, seed=seed)
     load = sim.n_initial * sim.config.particle_mass_mg
     onset = math.inf
-    while math.degrees(sim.pitch) < 45.0 - 1e-9:
+    while math.degrees(sim.pitch) < to_deg - 1e-9:
         result = sim.step(3.0, 0.0)
         if math.isinf(onset) and result.dispensed_mg + result.spilled_mg >= 1.0:
             onset = math.degrees(sim.pitch)
@@ -121,18 +111,20 @@ def _tilted(material: str, seed: int) -> tuple[float, float]:
 def test_without_shaking_a_full_tool_pours_once_the_tilt_exceeds_the_angle_of_repose(material):
     # a brim-full bed's surface is level with the rim, so it fails once the tilt passes the angle at which the
     # powder stands (Coulomb's repose plane; the free-flowing powders, whose heap angle is their friction's):
-    # the first 3° step at or past the AoR, median of three beds (measured 30°, 33°, 36° for 28°, 32°, 36°)
+    # the first 3° step at or past the AoR, median of three beds (measured 30°, 33°, 36° for 28°, 32°, 36°).
+    # The walk stops past AoR + 3° (sand's goes on to 45°: the next test reuses it)
     aor = load_library()[material].aor_deg
-    onset = float(np.median([_tilted(material, seed)[0] for seed in range(3)]))
+    to_deg = 45.0 if material == "sand" else aor + 3.0
+    onset = float(np.median([_tilted(material, seed, to_deg)[0] for seed in range(3)]))
     assert aor - 3.0 < onset <= aor + 3.0
 
 
 def test_without_shaking_a_full_tool_tilted_to_45_degrees_pours_most_of_its_sand_and_less_of_semolina():
     # sand is 17° past its angle of repose at 45°: the powder above the repose plane through the lip, about
     # 70 % of a brim-full micro-spoon, avalanches out (measured 70–74 % over three beds); semolina (41°) loses less
-    sand = [_tilted("sand", seed)[1] for seed in range(3)]
+    sand = [_tilted("sand", seed, 45.0)[1] for seed in range(3)]
     assert min(sand) > 0.5
-    assert _tilted("semolina", 0)[1] < min(sand)
+    assert _tilted("semolina", 0, 45.0)[1] < min(sand)
 
 
 @pytest.mark.slow
