@@ -158,11 +158,12 @@ def test_a_weak_cohesion_does_not_soften_a_bed():
 
 def test_a_cohesive_powder_is_also_searched_by_friction_alone():
     # every other test of a cohesive powder's search has no cohesion, so that the bed check can choose the
-    # friction-only sets where the cohesive ones compress their beds (a tiny budget: two tests, one set)
+    # friction-only sets where the cohesive ones compress their beds (a tiny budget: two tests, one set
+    # re-measured on two pours)
     from powder_codesign.sim.calibrate import calibrate_material
 
     history: list = []
     material = calibrate_material("sticky", 45.0, k=1, budget=2, seed=3, config=fidelity_config("low"),
-                                  history=history, n_init=2)
+                                  history=history, n_init=2, repeats=2)
     assert history[0].params.cohesion > 0.0 and history[1].params.cohesion == 0.0
     assert len(material.parameter_sets) == 1

@@ -243,12 +243,15 @@ def spread_points(gp: GaussianProcessRegressor, target: float, k: int, limit: fl
 
 def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDGET, seed: int = 0,
                        config: SimConfig | None = None, history: list[Evaluation] | None = None,
-                       n_init: int = 8, note: str = "", wall_friction: float | None = None) -> Material:
+                       n_init: int = 8, note: str = "", wall_friction: float | None = None,
+                       repeats: int = REPEATS) -> Material:
     """Calibrate *k* parameter sets of the powder *name* to the target angle of repose *aor_deg* with
     *budget* AoR tests of Bayesian optimisation (progress on stderr), at its friction against the tool
     *wall_friction* (default: :data:`WALL_FRICTION`'s, else :data:`DEFAULT_WALL_FRICTION`). *history*
-    (appended to in place) holds earlier tests at the same *config* to start from."""
+    (appended to in place) holds earlier tests at the same *config* to start from. A candidate set is kept
+    if the mean of *repeats* fresh AoR tests lands within ±2° and its bed passes the bed check."""
     checks.count(k, "k", checks.MAX_REPEATS)
+    checks.count(repeats, "repeats", checks.MAX_REPEATS)
     checks.count(budget, "budget", checks.MAX_REPEATS)
     checks.seed(seed)
     if not 10.0 <= aor_deg <= 70.0:
@@ -304,7 +307,7 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
         if abs(e.aor_deg - aor_deg) > 2 * ACCEPT_DEG:
             far.append(e)
             continue
-        angle = _measure_mean(e.params, config, 10_000 + 1000 * seed + j)
+        angle = _measure_mean(e.params, config, 10_000 + 1000 * seed + j, repeats)
         mean, worst = bed_overlap(e.params, config)
         _log(f"[{name} {aor_deg:.0f}°] candidate {j + 1}: {e.aor_deg:.1f}° → re-measured {angle:.1f}°, "
              f"bed overlap {100 * mean:.2f} % / {100 * worst:.1f} %")
@@ -321,7 +324,7 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
         remeasured.append(angle)
     for j, e in enumerate(far[: k - len(chosen)]):  # still too few (a tiny budget): unchecked far ones
         chosen.append(e)
-        remeasured.append(_measure_mean(e.params, config, 20_000 + 1000 * seed + j))
+        remeasured.append(_measure_mean(e.params, config, 20_000 + 1000 * seed + j, repeats))
     within = sum(abs(a - aor_deg) <= ACCEPT_DEG for a in remeasured)
     stderr_log(f"[{name} {aor_deg:.0f}°] done in {time.perf_counter() - start:.0f} s: {within}/{len(chosen)} "
                f"within ±2°, {passed} of them through the bed check too, re-measured mean {np.mean(remeasured):.1f}°")
