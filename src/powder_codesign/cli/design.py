@@ -10,7 +10,6 @@ import click
 
 from powder_codesign.cli.common import JSON_OPTION, Bounded, design_options, emit, out_option, progress, resolve_design
 from powder_codesign.morphology import ToolDesign
-from powder_codesign.morphology.mesh import printed_spike_heights
 from powder_codesign.morphology.presets import PRESETS
 from powder_codesign.morphology.space import PRINT_LAYER_HEIGHT
 from powder_codesign.utils.io import atomic_write_json
@@ -65,6 +64,8 @@ def export_design(
     design: ToolDesign, out: Path, layer_height: float | None = PRINT_LAYER_HEIGHT, name: str | None = None
 ) -> dict[str, Any]:
     """Write ``<name>.stl``, ``<name>.png`` and ``<name>.json`` for *design* into *out*."""
+    from powder_codesign.morphology.mesh import printed_spike_heights  # trimesh: only where a mesh is made
+
     name = name or design.key
     info = describe(design)
     progress(f"exporting {design.key} to {out}/")
