@@ -41,14 +41,14 @@ def test_an_orifice_of_three_grains_clogs_and_one_of_six_flows(fidelity):
 @pytest.mark.slow
 @pytest.mark.parametrize("fidelity", FIDELITIES)
 def test_the_discharge_rate_follows_beverloos_law(fidelity):
-    """W^(2/5) is a straight line in D over orifices of 5–7 grains (r² ≥ 0.95), whose intercept leaves an
-    empty annulus of k = 0.5–2 grains; measured on salt: C 0.42, k 1.10, r² 0.98, below the literature's
-    C 0.5–0.7 and k 1.3–2 (docs/sim.md)."""
+    """W^(2/5) is a straight line in D over orifices of 5–7 grains (r² ≥ 0.95), with the literature's
+    constants for spheres, C 0.5–0.7 and an empty annulus of k = 1.3–2 grains; measured on salt: C 0.54,
+    k 1.51, r² 1.000 (docs/sim.md; with shock propagation, before issue 29: C 0.42, k 1.10)."""
     _skip_if_same_stepping(fidelity)
     runs = [run(fidelity, r) for r in (5, 6, 7)]
     rates = [r.rate_mg_s() for r in runs]
     assert rates[0] < rates[1] < rates[2]
     fit = fit_beverloo(runs)
     assert fit.r2 >= 0.95
-    assert 0.5 <= fit.k <= 2.0
-    assert 0.3 <= fit.C <= 0.8
+    assert 1.3 <= fit.k <= 2.0
+    assert 0.5 <= fit.C <= 0.7
