@@ -6,12 +6,13 @@ the dose after every step:
 
     python scripts/design_effects.py --out results/design-effects [--models capacity,bowl]
         [--sizes 0.7,1.1,1.5] [--sets 0,1,2] [--fill 0.9] [--fidelity low]
-        [--wall-friction 0.36] [--shake-mm 0] [--library FILE]
+        [--wall-friction 0.36] [--shake-mm 0] [--library FILE] [--iterations 6]
 
 ``--wall-friction`` (static, against the tool; dynamic 0.8 × static), ``--shake-mm`` (the retraction of
-every step; default 3) and ``--library`` (powders calibrated at other solver settings, which the rollouts
-then use, e.g. without shock propagation) are the mechanism variants: each row records its variant, and
-the table compares like with like.
+every step; default 3), ``--library`` (powders calibrated at other solver settings, which the rollouts
+then use, e.g. without shock propagation) and ``--iterations`` (the solver's Jacobi iterations per substep,
+for the settled bed and the rollout alike: a converged deep bed) are the mechanism variants: each row
+records its variant, and the table compares like with like.
 
 Results are appended to ``rows.jsonl`` after every rollout (one line per write, so runs of different
 variants may share a folder; a rerun skips rows already there) and summed up in ``table.md``: per model,
@@ -33,7 +34,7 @@ import numpy as np
 from powder_codesign import ToolDesign
 from powder_codesign.sim import PowderSim, load_library
 from powder_codesign.sim.library import MaterialLibrary
-from powder_codesign.sim.loading import LOAD_MODELS, load_particles, scoop
+from powder_codesign.sim.loading import LOAD_MODELS, load_particles, overlap_stats, scoop
 from powder_codesign.sim.materials import DYNAMIC_RATIO
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS
 from powder_codesign.utils.io import atomic_write_text
@@ -44,37 +45,44 @@ RINGS = ("full", "none")
 MAX_SHAKE_MM = DEFAULT_ACTIONS[0][1]
 
 
-def variant_name(wall_friction: float | None, shake_mm: float, library: Path | None = None) -> str:
+def variant_name(wall_friction: float | None, shake_mm: float, library: Path | None = None,
+                 iterations: int | None = None) -> str:
     """The row's mechanism variant: ``default``, or what differs from it (``wall 0.36``, ``shake 0``, the
-    library file's name)."""
+    library file's name, ``6 iterations``)."""
     parts = ([f"wall {wall_friction:g}"] if wall_friction is not None else []) + (
-        [f"shake {shake_mm:g}"] if shake_mm != MAX_SHAKE_MM else []) + ([library.stem] if library else [])
+        [f"shake {shake_mm:g}"] if shake_mm != MAX_SHAKE_MM else []) + ([library.stem] if library else []) + (
+        [f"{iterations} iterations"] if iterations is not None else [])
     return ", ".join(parts) or "default"
 
 
 def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, fidelity: str,
             fill: float = DEFAULT_FILL, wall_friction: float | None = None, shake_mm: float = MAX_SHAKE_MM,
-            library: MaterialLibrary | None = None) -> dict:
+            library: MaterialLibrary | None = None, iterations: int | None = None) -> dict:
     """10 steps of 5° and *shake_mm* from a load of *fill* of *model*'s (with the parameter set's wall friction
     replaced by *wall_friction* if given), *library*'s powder at its solver settings (default: the shipped
-    library): the dose after each step and what left the tool."""
+    library; with *iterations*, that many Jacobi iterations per substep for the bed and the rollout): the
+    dose after each step, what left the tool and the settled bed's mean and max overlap (fractions of d)."""
     library = library or load_library()
     params = library[material].parameter_sets[parameter_set]
     if wall_friction is not None:
         params = replace(params, wall_friction_static=wall_friction,
                          wall_friction_dynamic=DYNAMIC_RATIO * wall_friction)
-    low = library.solver_config("low")
+    solver = {} if iterations is None else {"iterations": iterations}
+    low = replace(library.solver_config("low"), **solver)
     full = load_particles(design, model)
     n = max(1, round(fill * full))
-    sim = PowderSim(design, library.solver_config(fidelity), seed=0)
-    sim.load(scoop(design, params, n, low)[:n], params)
+    sim = PowderSim(design, replace(library.solver_config(fidelity), **solver), seed=0)
+    bed = scoop(design, params, n, low)[:n]
+    overlap = overlap_stats(bed, low.radius_mm)
+    sim.load(bed, params)
     start = time.perf_counter()
     doses = []
     for incline, _ in DEFAULT_ACTIONS:
         result = sim.step(incline, shake_mm)
         doses.append(result.dispensed_mg)
     return {"load_mg": n * low.particle_mass_mg, "doses_mg": doses,
-            "released_mg": result.dispensed_mg + result.spilled_mg, "wall_s": time.perf_counter() - start}
+            "released_mg": result.dispensed_mg + result.spilled_mg, "wall_s": time.perf_counter() - start,
+            "bed_overlap": [round(x, 5) for x in overlap]}
 
 
 def table(rows: list[dict]) -> str:
@@ -121,8 +129,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--shake-mm", type=float, default=MAX_SHAKE_MM, help="the shake of every step (mm)")
     parser.add_argument("--library", type=Path, default=None,
                         help="a material library file (its powders at its solver settings; default: the shipped)")
+    parser.add_argument("--iterations", type=int, default=None,
+                        help="Jacobi iterations per substep for the beds and rollouts (default: the library's)")
     args = parser.parse_args(argv)
-    variant = variant_name(args.wall_friction, args.shake_mm, args.library)
+    variant = variant_name(args.wall_friction, args.shake_mm, args.library, args.iterations)
     library = load_library(args.library)  # the shipped library (with the user's) unless a file is given
     path = args.out / "rows.jsonl"
     args.out.mkdir(parents=True, exist_ok=True)
@@ -141,7 +151,7 @@ def main(argv: list[str] | None = None) -> None:
                         row = {"variant": variant, "model": model, "fill": args.fill, "size": size, "ring": ring,
                                "material": material, "parameter_set": k, "fidelity": args.fidelity,
                                **run_one(design, material, k, model, args.fidelity, args.fill,
-                                           args.wall_friction, args.shake_mm, library)}
+                                           args.wall_friction, args.shake_mm, library, args.iterations)}
                         rows.append(row)
                         with path.open("a") as f:
                             f.write(json.dumps(row) + "\n")
