@@ -13,13 +13,17 @@ OUT/results.csv is the run's table.
 
     .venv/bin/python scripts/reproduce.py table1 [--out results/reproduction/table1-policies] \\
         [--runs runs/reproduction/table1] [--episodes 20] [--episodes-per-material 3] [--workers 2] \\
-        [--base droq-g09-standard] [--seed 0]
+        [--base droq-g09-standard] [--seeds 0,1] [--seed 0] [--materials sand,sugar,salt,semolina] \\
+        [--table configs/bench/paper_bohb_designs.csv]
 
 ``table1`` — the twin against the real bench with trained policies (paper Table I). The standard tool and
 Config 1–9, the designs the paper weighed on its bench, each start from the shipped base policy (its
 networks and replay buffer, as a search's cold trials do) and train ``--episodes`` low-fidelity episodes
-(DroQ, the base's settings); then ``powder-codesign validate --controller policies`` runs those policies in
-high fidelity, E episodes per powder of the table, and compares with the bench (Spearman, Kendall, the gap).
+per learner seed of ``--seeds`` (DroQ, the base's settings); then ``powder-codesign validate --controller
+policies`` runs every seed's policy in high fidelity, E episodes per powder of the table (or of
+``--materials``), and compares each design's mean over its seeds with the bench (Spearman, Kendall, the gap).
+``--table`` takes another bench CSV instead of Table I (``powder-codesign validate --table``'s format), e.g. the
+paper's searched designs in ``configs/bench/paper_bohb_designs.csv``.
 The trainings (in ``--runs``, checkpoints and replay buffers: not for committing) resume from their
 checkpoints when the command is run again; the validation runs again.
 ``OUT/experiment.json`` records the command, the budget and the time taken (``training_seconds``: per
@@ -86,43 +90,52 @@ def base_run(base: str) -> TrainingRun:
     return TrainingRun.from_folder(source_folder(base) / ToolDesign().key / "seed-0", f"--base {base}")
 
 
-def fine_tune(key: str, root: str, base: str, episodes: int, seed: int) -> tuple[str, float, int]:
-    """Train design *key* for *episodes* episodes from the base policy (or resume to that); returns the key,
-    the seconds it took and the run's episodes."""
+def fine_tune(key: str, root: str, base: str, episodes: int, seed: int) -> tuple[str, int, float, int]:
+    """Train design *key* with learner *seed* for *episodes* episodes from the base policy (or resume to
+    that); returns the key, the seed, the seconds it took and the run's episodes."""
     started = time.monotonic()
     donor = base_run(base)
     run = TrainingRun(root, ToolDesign.from_key(key), seed=seed, settings=donor.settings)
     state = run.train(episodes, warm_start=donor, progress=False, warm_start_buffer=True)
-    return key, time.monotonic() - started, int(state["episodes"])
+    return key, seed, time.monotonic() - started, int(state["episodes"])
 
 
 def table1(args: argparse.Namespace) -> None:
     out, runs = Path(args.out), Path(args.runs)
-    table = BenchTable.shipped()
+    table = BenchTable.shipped() if args.table is None else BenchTable.read(args.table)
     started = time.monotonic()
-    print(f"table1: {len(table.designs)} designs × {args.episodes} fine-tuning episodes from {args.base} "
-          f"({args.workers} at a time), then validate in high fidelity, E = {args.episodes_per_material}",
+    print(f"table1: {len(table.designs)} designs × {args.seeds.count(',') + 1} seeds × {args.episodes} "
+          f"fine-tuning episodes from {args.base} ({args.workers} at a time), then validate in high fidelity, "
+          f"E = {args.episodes_per_material}",
           file=sys.stderr, flush=True)
     seconds: dict[str, float] = {}
+    seeds = [int(s) for s in args.seeds.split(",")]
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as pool:
-        jobs = [pool.submit(fine_tune, key, str(runs), args.base, args.episodes, args.seed) for key in table.designs]
+        jobs = [pool.submit(fine_tune, key, str(runs), args.base, args.episodes, seed)
+                for seed in seeds for key in table.designs]
         for done, job in enumerate(as_completed(jobs), 1):
-            key, took, episodes = job.result()
-            seconds[key] = round(took, 1)
-            print(f"[{done}/{len(jobs)}] {table.designs[key]} ({key}): {episodes} episodes, {took:.0f} s",
-                  file=sys.stderr, flush=True)
+            key, seed, took, episodes = job.result()
+            seconds[f"{key}/seed-{seed}"] = round(took, 1)
+            print(f"[{done}/{len(jobs)}] {table.designs[key]} ({key}) seed {seed}: {episodes} episodes, "
+                  f"{took:.0f} s", file=sys.stderr, flush=True)
     trained = time.monotonic() - started
     command = [sys.executable, "-m", "powder_codesign.cli.main", "validate", "--controller", "policies",
                "--runs", str(runs), "--episodes-per-material", str(args.episodes_per_material),
                "--seed", str(args.seed), "--out", str(out)]
+    if args.table is not None:
+        command += ["--table", args.table]
+    if args.materials:
+        command += ["--materials", args.materials]
     subprocess.run(command, check=True)
     atomic_write_json(out / "experiment.json", {
         "experiment": "table1",
         "command": " ".join(["scripts/reproduce.py", *sys.argv[1:]]),
         "budget": f"{args.episodes} low-fidelity episodes per design from the base policy {args.base!r} "
-                  f"(a fine-tuning; the paper trained 3000 episodes × 3 seeds), then E = "
-                  f"{args.episodes_per_material} high-fidelity episodes per powder",
-        "runs": str(runs), "base": args.base, "episodes": args.episodes,
+                  f"(a fine-tuning; the paper trained 3000 episodes × 3 seeds), {len(seeds)} learner seeds, "
+                  f"then E = {args.episodes_per_material} high-fidelity episodes per powder and seed",
+        "table": args.table or "the paper's Table I (shipped)",
+        "runs": str(runs), "base": args.base, "episodes": args.episodes, "seeds": seeds,
+        "materials": args.materials or "all of the table's",
         "episodes_per_material": args.episodes_per_material, "seed": args.seed, "training_seconds": seconds,
         "training_wall_s": round(trained, 1), "wall_s": round(time.monotonic() - started, 1)})
 
@@ -395,7 +408,10 @@ def main() -> None:
     t1.add_argument("--episodes-per-material", type=int, default=3)
     t1.add_argument("--workers", type=int, default=2, help="designs trained at a time (one process each)")
     t1.add_argument("--base", default="droq-g09-standard", help="a shipped base policy or a folder of runs")
-    t1.add_argument("--seed", type=int, default=0, help="seed of the trainings and of the validation episodes")
+    t1.add_argument("--seeds", default="0,1", help="learner seeds per design, comma-separated")
+    t1.add_argument("--seed", type=int, default=0, help="seed of the validation episodes")
+    t1.add_argument("--materials", default=None, help="only these powders of the table, comma-separated")
+    t1.add_argument("--table", default=None, help="a bench CSV instead of the shipped Table I")
     g = sub.add_parser("grid", help="the 27 grid designs in both fidelities: heat maps, rankings, findings")
     g.add_argument("--out", default="results/reproduction/grid")
     g.add_argument("--runs", default="runs/reproduction/grid", help="the grid's run folder")
