@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -52,6 +53,21 @@ def test_the_shipped_table_is_table_i_ten_designs_by_seven_powders():
     no_dose = {(r.label, r.material) for r in table.rows if r.no_dose}
     assert ("config-1", "semolina") in no_dose and ("config-6", "flour") in no_dose and len(no_dose) == 7
     assert all(r.error_mg == DEFAULT_TARGET_MG for r in table.rows if r.no_dose)  # the whole target
+
+
+def test_the_searched_designs_table_holds_the_papers_tables_ii_to_iv():
+    # configs/bench/paper_bohb_designs.csv: each design's in-distribution mean is the "real-world error" its
+    # table reports, within 0.04 mg (the paper's own figures differ by up to 0.03 mg: bohb-a's per-powder
+    # errors average 1.34 against its 1.31), and bohb-b carries Table IV's out-of-distribution rows
+    table = BenchTable.read(Path(__file__).parents[2] / "configs" / "bench" / "paper_bohb_designs.csv")
+    assert list(table.designs.values()) == ["bohb-a", "bohb-b", "bohb-c", "simbohb-a", "simbohb-c"]
+    assert all(PRESETS[name].key == key for key, name in table.designs.items())
+    reported = {"bohb-a": 1.31, "bohb-b": 0.91, "bohb-c": 1.10, "simbohb-a": 0.91, "simbohb-c": 1.05}
+    for key, name in table.designs.items():
+        iid = [table.measurement(key, m).error_mg for m in ("sand", "sugar", "salt", "semolina")]
+        assert np.mean(iid) == pytest.approx(reported[name], abs=0.04), name
+    assert table.measurement(PRESETS["bohb-b"].key, "flour").error_mg == pytest.approx(7.69)
+    assert len(table.rows) == 23 and not any(r.no_dose for r in table.rows)
 
 
 @pytest.mark.parametrize("design", [*PRESETS.values(), *random_designs(20)])
