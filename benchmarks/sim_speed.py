@@ -1,9 +1,12 @@
 """Simulator speed: time per 10-step episode (ten maximal steps: incline 5°, shake 3 mm) on one core, per
 powder and fidelity, at half and at the default load (90 % of the standard tool's measured capacity) and,
-as "double", the largest grid bowl (d1.1-w1.1, 2.2× the standard tool's capacity) at its default load
-(twice the standard tool's load does not fit in it); with particle-substeps per second.
+as "double", the 1.1 × 1.1 open bowl at its default load (1.2× the standard tool's particles; twice the
+standard tool's load does not fit in it) and, as "quadruple", Config 6 (the 1.5 × 1.5 bowl with a
+full ring, about 4× the standard tool's particles) at its default load; with particle-substeps per second,
+whose flatness over the loads is issue 28's "cost that does not explode with the bowl".
 
-    .venv/bin/python benchmarks/sim_speed.py [--repeats 3] [--materials sand,salt] [--loads half,default,double]
+    .venv/bin/python benchmarks/sim_speed.py [--repeats 3] [--materials sand,salt] \\
+        [--loads half,default,double,quadruple]
 
 Prints a Markdown table of medians over the repeats: wall time and CPU time of the process (the kernels
 are serial: on a busy machine the CPU time is the steadier figure), substeps run, rebuilds of the pair list
@@ -25,7 +28,8 @@ from powder_codesign.sim import kernels as K
 from powder_codesign.sim.loading import settled_bed
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS, default_particles
 
-LOADS = {"half": ("standard", 0.5), "default": ("standard", 1.0), "double": ("grid-d1.1-w1.1-none", 1.0)}
+LOADS = {"half": ("standard", 0.5), "default": ("standard", 1.0), "double": ("grid-d1.1-w1.1-none", 1.0),
+         "quadruple": ("config-6", 1.0)}
 
 
 def episode(sim: PowderSim, bed: np.ndarray, params) -> dict[str, float]:
