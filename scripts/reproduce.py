@@ -90,6 +90,11 @@ def base_run(base: str) -> TrainingRun:
     return TrainingRun.from_folder(source_folder(base) / ToolDesign().key / "seed-0", f"--base {base}")
 
 
+def seed_list(text: str) -> list[int]:
+    """The learner or optimiser seeds of a comma-separated ``--seeds``."""
+    return [int(s) for s in text.split(",")]
+
+
 def fine_tune(key: str, root: str, base: str, episodes: int, seed: int) -> tuple[str, int, float, int]:
     """Train design *key* with learner *seed* for *episodes* episodes from the base policy (or resume to
     that); returns the key, the seed, the seconds it took and the run's episodes."""
@@ -103,13 +108,13 @@ def fine_tune(key: str, root: str, base: str, episodes: int, seed: int) -> tuple
 def table1(args: argparse.Namespace) -> None:
     out, runs = Path(args.out), Path(args.runs)
     table = BenchTable.shipped() if args.table is None else BenchTable.read(args.table)
+    seeds = seed_list(args.seeds)
     started = time.monotonic()
-    print(f"table1: {len(table.designs)} designs × {args.seeds.count(',') + 1} seeds × {args.episodes} "
+    print(f"table1: {len(table.designs)} designs × {len(seeds)} seeds × {args.episodes} "
           f"fine-tuning episodes from {args.base} ({args.workers} at a time), then validate in high fidelity, "
           f"E = {args.episodes_per_material}",
           file=sys.stderr, flush=True)
     seconds: dict[str, float] = {}
-    seeds = [int(s) for s in args.seeds.split(",")]
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as pool:
         jobs = [pool.submit(fine_tune, key, str(runs), args.base, args.episodes, seed)
                 for seed in seeds for key in table.designs]
@@ -196,7 +201,7 @@ def similarity(args: argparse.Namespace) -> None:
     from powder_codesign.analysis.figures import unique_configurations
 
     out, runs = Path(args.out), Path(args.runs)
-    seeds = [int(s) for s in args.seeds.split(",")]
+    seeds = seed_list(args.seeds)
     started = time.monotonic()
     print(f"similarity: plain against similarity BOHB, optimiser seeds {seeds}, {args.budget_episodes} episodes "
           f"per search (rungs 3/9/27 from the base policy), {args.workers} searches at a time, in {runs}",
@@ -277,7 +282,7 @@ def best(args: argparse.Namespace) -> None:
 
     out, runs = Path(args.out), Path(args.runs)
     designs = {"standard": ToolDesign().key, args.design: ToolDesign.preset(args.design).key}
-    seeds = [int(s) for s in args.seeds.split(",")]
+    seeds = seed_list(args.seeds)
     started = time.monotonic()
     print(f"best: {args.design} against the standard tool, {len(seeds)} seeds × {args.episodes} low-fidelity "
           f"episodes ({args.learner}; trained runs in {runs} are resumed), then E = {args.episodes_per_material} "
