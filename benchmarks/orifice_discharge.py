@@ -32,7 +32,7 @@ def main(argv: list[str] | None = None) -> None:
     for material in args.materials.split(","):
         runs = []
         for ratio in (float(r) for r in args.ratios.split(",")):
-            run = discharge(load_library()[material].parameter_sets[0], config, ratio * d)
+            run = discharge(load_library(fidelity=args.fidelity)[material].parameter_sets[0], config, ratio * d)
             runs.append(run)
             print(f"| {material} | {ratio:g} | {run.orifice_mm:.2f} | {100 * run.discharged_fraction:.0f} % | "
                   f"{'yes' if run.flowing_at_end() else 'no (clogged)'} | {run.rate_mg_s():.0f} | {run.wall_s:.0f} |",

@@ -25,7 +25,7 @@ import numpy as np
 from powder_codesign import ToolDesign
 from powder_codesign.sim import PowderSim, fidelity_config, load_library
 from powder_codesign.sim import kernels as K
-from powder_codesign.sim.loading import settled_bed
+from powder_codesign.sim.loading import settle_settings, settled_bed
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS, default_particles
 
 LOADS = {"half": ("standard", 0.5), "default": ("standard", 1.0), "double": ("grid-d1.1-w1.1-none", 1.0),
@@ -55,7 +55,7 @@ def main() -> None:
     parser.add_argument("--loads", default="half,default,double")
     parser.add_argument("--fidelities", default="low,high")
     args = parser.parse_args()
-    library = load_library()
+    libraries = {f: load_library(fidelity=f) for f in args.fidelities.split(",")}
     low = fidelity_config("low")
     print(f"radius {low.radius_mm} mm, {low.particle_mass_mg} mg/particle, one core, medians of {args.repeats}\n")
     print("| powder | fidelity | load | particles | episode s (wall) | episode s (CPU) | substeps | rebuilds |"
@@ -67,10 +67,10 @@ def main() -> None:
         design = ToolDesign.preset(key)
         n = round(fraction * default_particles(design, low))
         for material in args.materials.split(","):
-            params = library[material].parameter_sets[0]
-            bed = settled_bed(design, params, n, low)
             for fidelity in args.fidelities.split(","):
-                sim = PowderSim(design, fidelity_config(fidelity), seed=0)
+                params, config = libraries[fidelity][material].parameter_sets[0], fidelity_config(fidelity)
+                bed = settled_bed(design, params, n, settle_settings(config))
+                sim = PowderSim(design, config, seed=0)
                 episode(sim, bed, params)  # warm-up
                 runs = [episode(sim, bed, params) for _ in range(args.repeats)]
                 med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}

@@ -22,7 +22,7 @@ from numba import njit
 from powder_codesign import ToolDesign
 from powder_codesign.sim import PowderSim, fidelity_config, load_library
 from powder_codesign.sim import kernels as K
-from powder_codesign.sim.loading import settled_bed
+from powder_codesign.sim.loading import settle_settings, settled_bed
 from powder_codesign.sim.pairs import carry_slip, rebuild_pairs
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS, default_particles
 
@@ -90,9 +90,9 @@ def main() -> None:
     args = parser.parse_args()
     design = ToolDesign.preset(args.design)
     config = fidelity_config(args.fidelity)
-    params = load_library()[args.material].parameter_sets[0]
+    params = load_library(fidelity=args.fidelity)[args.material].parameter_sets[0]
     sim = PowderSim(design, config, seed=0)
-    sim.load(settled_bed(design, params, default_particles(design, config), fidelity_config("low")), params)
+    sim.load(settled_bed(design, params, default_particles(design, config), settle_settings(config)), params)
     for incline, shake in DEFAULT_ACTIONS[:args.step]:
         sim.step(incline, shake)
     sched, settle_from = sim.step_schedule(*DEFAULT_ACTIONS[0])

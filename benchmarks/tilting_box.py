@@ -90,9 +90,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--tilts", default="35,40,45,55,65", help="tilts in degrees")
     parser.add_argument("--fill", choices=("random", "lattice"), default="random")
     parser.add_argument("--library", type=Path, default=None)
+    parser.add_argument("--fidelity", default="low")
     args = parser.parse_args(argv)
-    library = load_library(args.library) if args.library else load_library()
-    config = library.solver_config("low")
+    library = load_library(args.library, args.fidelity)
+    config = library.solver_config(args.fidelity)
     material = library[args.material]
     params, aor = material.parameter_sets[args.set], material.measured_aor_deg[args.set]
     print(f"{args.material} set {args.set} (AoR {aor:.1f}°), shock {config.shock:g}, {args.fill} fill, "

@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--stair-deg", type=float, default=2.0)
     parser.add_argument("--fidelity", default="low")
     args = parser.parse_args(argv)
-    config, library = fidelity_config(args.fidelity), load_library()
+    config, library = fidelity_config(args.fidelity), load_library(fidelity=args.fidelity)
     print("| powder | set | wall μ_s | atan μ_k | slides at | atan μ_s |")
     print("|---|---|---|---|---|---|")
     for material in args.materials.split(","):

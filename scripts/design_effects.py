@@ -34,7 +34,7 @@ import numpy as np
 from powder_codesign import ToolDesign
 from powder_codesign.sim import PowderSim, load_library
 from powder_codesign.sim.library import MaterialLibrary
-from powder_codesign.sim.loading import LOAD_MODELS, load_particles, overlap_stats, scoop
+from powder_codesign.sim.loading import LOAD_MODELS, load_particles, overlap_stats, scoop, settle_settings
 from powder_codesign.sim.materials import DYNAMIC_RATIO
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS
 from powder_codesign.utils.io import atomic_write_text
@@ -43,6 +43,8 @@ DEFAULT_FILL = 0.9
 POWDERS = ("sand", "salt", "sugar", "semolina")
 RINGS = ("full", "none")
 MAX_SHAKE_MM = DEFAULT_ACTIONS[0][1]
+#: The stepping of the rows written before each row recorded its own (both fidelities stepped so then).
+OLD_STEPPING = "0.5 ms × 3 iterations"
 
 
 def variant_name(wall_friction: float | None, shake_mm: float, library: Path | None = None,
@@ -62,25 +64,25 @@ def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, f
     replaced by *wall_friction* if given), *library*'s powder at its solver settings (default: the shipped
     library; with *iterations*, that many Jacobi iterations per substep for the bed and the rollout): the
     dose after each step, what left the tool and the settled bed's mean and max overlap (fractions of d)."""
-    library = library or load_library()
+    library = library or load_library(fidelity=fidelity)
     params = library[material].parameter_sets[parameter_set]
     if wall_friction is not None:
         params = replace(params, wall_friction_static=wall_friction,
                          wall_friction_dynamic=DYNAMIC_RATIO * wall_friction)
     solver = {} if iterations is None else {"iterations": iterations}
-    low = replace(library.solver_config("low"), **solver)
+    config = replace(library.solver_config(fidelity), **solver)
     full = load_particles(design, model)
     n = max(1, round(fill * full))
-    sim = PowderSim(design, replace(library.solver_config(fidelity), **solver), seed=0)
-    bed = scoop(design, params, n, low)[:n]
-    overlap = overlap_stats(bed, low.radius_mm)
+    sim = PowderSim(design, config, seed=0)
+    bed = scoop(design, params, n, settle_settings(config))[:n]
+    overlap = overlap_stats(bed, config.radius_mm)
     sim.load(bed, params)
     start = time.perf_counter()
     doses = []
     for incline, _ in DEFAULT_ACTIONS:
         result = sim.step(incline, shake_mm)
         doses.append(result.dispensed_mg)
-    return {"load_mg": n * low.particle_mass_mg, "doses_mg": doses,
+    return {"stepping": config.stepping, "load_mg": n * config.particle_mass_mg, "doses_mg": doses,
             "released_mg": result.dispensed_mg + result.spilled_mg, "wall_s": time.perf_counter() - start,
             "bed_overlap": [round(x, 5) for x in overlap]}
 
@@ -90,8 +92,8 @@ def table(rows: list[dict]) -> str:
     measured for both)."""
     by = {}
     for r in rows:
-        key = (r.get("variant", "default"), r["fidelity"], r["model"], r.get("fill", DEFAULT_FILL), r["size"],
-               r["material"])
+        key = (r.get("variant", "default"), f"{r['fidelity']} ({r.get('stepping', OLD_STEPPING)})", r["model"],
+               r.get("fill", DEFAULT_FILL), r["size"], r["material"])
         by.setdefault((*key, r["ring"]), []).append(r)
     lines = ["| variant | fidelity | load model | fill | size | powder | load full / none (mg) | released full / none "
              "(mg, mean ± sd over sets) | full < none in | largest step full / none (mg) |",
@@ -133,18 +135,21 @@ def main(argv: list[str] | None = None) -> None:
                         help="Jacobi iterations per substep for the beds and rollouts (default: the library's)")
     args = parser.parse_args(argv)
     variant = variant_name(args.wall_friction, args.shake_mm, args.library, args.iterations)
-    library = load_library(args.library)  # the shipped library (with the user's) unless a file is given
+    # the fidelity's library (the shipped one with the user's) unless a file is given
+    library = load_library(args.library, args.fidelity)
+    stepping = replace(library.solver_config(args.fidelity),
+                       **({} if args.iterations is None else {"iterations": args.iterations})).stepping
     path = args.out / "rows.jsonl"
     args.out.mkdir(parents=True, exist_ok=True)
     rows = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
     done = {(r.get("variant", "default"), r["model"], r.get("fill", DEFAULT_FILL), r["size"], r["ring"],
-             r["material"], r["parameter_set"], r["fidelity"]) for r in rows}
+             r["material"], r["parameter_set"], r["fidelity"], r.get("stepping", OLD_STEPPING)) for r in rows}
     for size in args.sizes.split(","):
         for model in args.models.split(","):
             for material in args.materials.split(","):
                 for k in (int(s) for s in args.sets.split(",")):
                     for ring in RINGS:
-                        key = (variant, model, args.fill, size, ring, material, k, args.fidelity)
+                        key = (variant, model, args.fill, size, ring, material, k, args.fidelity, stepping)
                         if key in done:
                             continue
                         design = ToolDesign.preset(f"grid-d{size}-w{size}-{ring}")

@@ -20,8 +20,8 @@ import numpy as np
 
 from powder_codesign import ToolDesign
 from powder_codesign.analysis.bench import BenchTable
-from powder_codesign.sim import PowderSim, fidelity_config, load_library
-from powder_codesign.sim.loading import DEFAULT_FILL, brim_full_particles, scoop
+from powder_codesign.sim import fidelity_config, load_library
+from powder_codesign.sim.loading import DEFAULT_FILL, scooped_sim
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS
 from powder_codesign.train.baseline import ScriptedController
 from powder_codesign.train.evaluate import evaluate
@@ -35,11 +35,8 @@ POWDERS = ("sand", "salt", "sugar", "semolina")
 def max_steps(design: ToolDesign, material: str, fidelity: str) -> dict[str, float]:
     """10 maximal steps (:data:`~powder_codesign.sim.rollout.DEFAULT_ACTIONS`: 5°, 3 mm) from a 90 % fill,
     parameter set 0."""
-    params = load_library()[material].parameter_sets[0]
-    low = fidelity_config("low")
-    full = brim_full_particles(design, low)
-    sim = PowderSim(design, fidelity_config(fidelity), seed=0)
-    sim.load(scoop(design, params, full, low)[:round(FILL * full)], params)
+    params = load_library(fidelity=fidelity)[material].parameter_sets[0]
+    sim = scooped_sim(design, params, fidelity_config(fidelity), FILL)
     start = time.perf_counter()
     for incline, shake in DEFAULT_ACTIONS:
         result = sim.step(incline, shake)

@@ -12,7 +12,7 @@ from powder_codesign import ToolDesign
 from powder_codesign.env import ENV_ID
 from powder_codesign.env.task import IN_DISTRIBUTION, TaskConfig
 from powder_codesign.sim import fidelity_config
-from powder_codesign.sim.loading import brim_full_particles
+from powder_codesign.sim.loading import brim_full_particles, load_settings
 from powder_codesign.sim.rollout import default_particles
 from tests.conftest import fresh_bed_cache
 
@@ -72,7 +72,7 @@ def test_info_observation_and_load_scaling():
     lo_b, hi_b = env.unwrapped.particle_range
     lo_s, hi_s = standard.unwrapped.particle_range
     # the default load is a scoop: 80–100 % of the tool's measured capacity (SPEC §3)
-    full = brim_full_particles(ToolDesign(), fidelity_config("low"))
+    full = brim_full_particles(ToolDesign(), load_settings())  # counted at one setting for both fidelities
     assert (lo_s, hi_s) == (round(0.8 * full), full)
     assert 40.0 < lo_s * 0.05 < hi_s * 0.05 < 80.0  # mg: a micro-spoon's scoop
     # both counts are rounded: the standard's 80 % before the scaling (up to half a particle, times ratio),
@@ -87,7 +87,7 @@ def test_a_load_in_mg_overrides_the_fill_and_scales_with_capacity():
     assert TaskConfig(load_mg=(40.0, 60.0)).particle_range(ToolDesign(), config) == (800, 1200)  # 0.05 mg each
     lo, hi = TaskConfig(load_mg=(40.0, 60.0)).particle_range(big, config)
     assert lo == pytest.approx(800 * ratio, abs=1) and hi == pytest.approx(1200 * ratio, abs=1)
-    full = brim_full_particles(ToolDesign(), config)
+    full = brim_full_particles(ToolDesign(), load_settings())
     assert TaskConfig(fill=0.5).particle_range(ToolDesign(), config) == (round(0.5 * full),) * 2
     env = gym.make("PowderWeighing-v0", **SMALL).unwrapped
     assert env.particle_range == (120, 160)

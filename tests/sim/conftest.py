@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from powder_codesign import ToolDesign
-from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config
-from powder_codesign.sim.loading import brim_full_particles, scoop, settled_bed
+from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config, loading
+from powder_codesign.sim.loading import settle_settings, settled_bed
+from powder_codesign.sim.materials import load_library
 from tests.conftest import fresh_bed_cache
 
 FREE = ParticleParams(friction_static=0.1, friction_dynamic=0.08, wall_friction_static=0.1,
@@ -21,13 +22,19 @@ def _bed_cache(tmp_path_factory):
     yield from fresh_bed_cache(tmp_path_factory)
 
 
+def powder(material: str, fidelity: str = "low", parameter_set: int = 0) -> ParticleParams:
+    """A shipped powder's parameter set, calibrated at *fidelity*'s stepping."""
+    return load_library(fidelity=fidelity)[material].parameter_sets[parameter_set]
+
+
 def loaded_sim(design: ToolDesign | str = "standard", params: ParticleParams = FREE, n: int = 600,
                fidelity: str = "low", seed: int = 0) -> PowderSim:
-    """A simulator with *n* settled particles in the level tool."""
+    """A simulator with *n* particles settled in the level tool (at the load's settings, with *fidelity*'s
+    stepping)."""
     design = ToolDesign.preset(design) if isinstance(design, str) else design
     config = fidelity_config(fidelity)
     sim = PowderSim(design, config, seed=seed)
-    sim.load(settled_bed(design, params, n, fidelity_config("low"), seed=seed), params)
+    sim.load(settled_bed(design, params, n, settle_settings(config), seed=seed), params)
     return sim
 
 
@@ -38,12 +45,9 @@ MAX_STEP = (5.0, 3.0)
 def scooped_sim(design: ToolDesign, params: ParticleParams, fidelity: str, fill: float = 0.9, seed: int = 0
                 ) -> PowderSim:
     """A simulator whose *design* is loaded as the task loads it: the lowest *fill* of its brim-full
-    (capacity) bed, settled at the load's settings, bed *seed*."""
-    low = fidelity_config("low")
-    full = brim_full_particles(design, low)
-    sim = PowderSim(design, fidelity_config(fidelity), seed=0)
-    sim.load(scoop(design, params, full, low, seed=seed)[:round(fill * full)], params)
-    return sim
+    (capacity) bed, counted at the load's settings and settled at them with *fidelity*'s stepping, bed
+    *seed*. *params*: the fidelity's (:func:`powder`)."""
+    return loading.scooped_sim(design, params, fidelity_config(fidelity), fill, seed)
 
 
 def run_actions(sim: PowderSim, actions: list[tuple[float, float]]) -> list:

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from powder_codesign.errors import InputError
 from powder_codesign.sim.aor import AorSetup, fit_heap_angle, measure_aor, pedestal_grid
 from powder_codesign.sim.calibrate import (
     SPACE,
@@ -20,7 +21,6 @@ from powder_codesign.sim.calibrate import (
     select_sets,
 )
 from powder_codesign.sim.config import fidelity_config
-from powder_codesign.sim.loading import BED_MAX_OVERLAP, BED_MEAN_OVERLAP
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.viz.aor import plot_heap
 
@@ -133,16 +133,18 @@ def test_calibration_fixes_the_wall_friction_to_the_powders_friction_against_pla
             _constrained(u, 0.5, bad)
 
 
-def test_a_set_whose_bed_compresses_is_not_kept():
-    # SPEC §2.2: every kept set settles into a brim-full bed below 2 % mean and 10 % max overlap; a strongly
-    # cohesive powder pulls its bed tighter than a free-flowing one
-    config = fidelity_config("low")
+@pytest.mark.parametrize("fidelity", ["low", "high"])
+def test_a_set_whose_bed_compresses_is_not_kept(fidelity):
+    # SPEC §2.2: every kept set settles into a brim-full bed that passes its fidelity's check (high: below
+    # 2 % mean and 10 % max overlap, low: 3 % and 20 %); a strongly cohesive powder pulls its bed tighter
+    # than a free-flowing one
+    config = fidelity_config(fidelity)
     free = bed_overlap(ParticleParams(friction_static=0.21, friction_dynamic=0.168, wall_friction_static=0.36,
                                       wall_friction_dynamic=0.288), config)  # the shipped sand's
     sticky = bed_overlap(ParticleParams(friction_static=0.05, friction_dynamic=0.04, cohesion=0.5,
                                         wall_friction_static=0.5, wall_friction_dynamic=0.4), config)
-    assert free[0] < BED_MEAN_OVERLAP and free[1] < BED_MAX_OVERLAP
-    assert sticky[0] > free[0] and not (sticky[0] < BED_MEAN_OVERLAP and sticky[1] < BED_MAX_OVERLAP)
+    assert config.bed_passes(*free)
+    assert sticky[0] > free[0] and not config.bed_passes(*sticky)
 
 
 def test_a_weak_cohesion_does_not_soften_a_bed():
@@ -167,3 +169,18 @@ def test_a_cohesive_powder_is_also_searched_by_friction_alone():
                                   history=history, n_init=2, repeats=2)
     assert history[0].params.cohesion > 0.0 and history[1].params.cohesion == 0.0
     assert len(material.parameter_sets) == 1
+
+
+def test_a_cohesion_limit_caps_every_test_and_kept_set():
+    # a low-fidelity powder is calibrated like its high-fidelity namesake: with that one's cohesion (here
+    # none) as the cap, no test of the search and no kept set is cohesive, even for a powder whose angle
+    # (45°) would open the cohesive range
+    from powder_codesign.sim.calibrate import calibrate_material
+
+    history: list = []
+    material = calibrate_material("capped", 45.0, k=1, budget=2, seed=3, config=fidelity_config("low"),
+                                  history=history, n_init=2, repeats=2, cohesion_limit=0.0)
+    assert [e.params.cohesion for e in history] == [0.0, 0.0]
+    assert all(p.cohesion == 0.0 for p in material.parameter_sets)
+    with pytest.raises(InputError, match="cohesion_limit"):
+        calibrate_material("capped", 45.0, budget=1, cohesion_limit=-0.1)

@@ -1,7 +1,7 @@
 """The design effects the bench showed (SPEC §2.2, issue 29), in the task as posed: the load a scoop leaves
 (a 90 % fill of the design's capacity, spike walls included), ten maximal feasible steps (5°, 3 mm), the mean
-over three beds (parameter sets 0–2), in both fidelities (they step alike; high fidelity waits longer for the
-powder to rest).
+over three beds (parameter sets 0–2), in both fidelities (each at its own stepping, with its own calibrated
+library; high fidelity waits longer for the powder to rest).
 Measured (docs/sim.md, "The design effects"): a full ring holds back semolina but releases more of the
 free-flowing powders than the open bowl (its load is larger); a larger bowl doses more coarsely.
 Slow: about 20 rollouts per fidelity, 5 minutes each."""
@@ -14,8 +14,7 @@ import numpy as np
 import pytest
 
 from powder_codesign import ToolDesign
-from powder_codesign.sim import load_library
-from tests.sim.conftest import MAX_STEP, scooped_sim
+from tests.sim.conftest import MAX_STEP, powder, scooped_sim
 
 SETS = (0, 1, 2)
 FIDELITIES = ("low", "high")
@@ -24,7 +23,7 @@ FIDELITIES = ("low", "high")
 @cache
 def doses(design: str, material: str, parameter_set: int, fidelity: str) -> tuple[float, ...]:
     """The mass that has left the tool after each of ten maximal steps (mg)."""
-    sim = scooped_sim(ToolDesign.preset(design), load_library()[material].parameter_sets[parameter_set], fidelity)
+    sim = scooped_sim(ToolDesign.preset(design), powder(material, fidelity, parameter_set), fidelity)
     out = []
     for _ in range(10):
         result = sim.step(*MAX_STEP)

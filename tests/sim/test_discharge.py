@@ -21,7 +21,8 @@ def _solver(fidelity: str) -> tuple:
 @cache
 def run(fidelity: str, ratio: float, material: str = "salt") -> Discharge:
     config = fidelity_config(fidelity)
-    return discharge(load_library()[material].parameter_sets[0], config, ratio * 2 * config.radius_mm)
+    return discharge(load_library(fidelity=fidelity)[material].parameter_sets[0], config,
+                     ratio * 2 * config.radius_mm)
 
 
 def _skip_if_same_stepping(fidelity: str) -> None:

@@ -9,12 +9,18 @@ import pytest
 from powder_codesign.errors import InputError
 from powder_codesign.sim import fidelity_config
 from powder_codesign.sim.calibrate import ACCEPT_DEG, SHIPPED, check_library
-from powder_codesign.sim.library import MaterialLibrary, calibration_settings
+from powder_codesign.sim.config import FIDELITY_NAMES
+from powder_codesign.sim.library import MaterialLibrary, calibration_settings, library_file
+
+#: One fidelity per shipped library file (the fidelities that step alike share one).
+LIBRARIES = sorted({library_file(f): f for f in FIDELITY_NAMES}.values())
 
 
-def test_library_holds_the_shipped_materials_at_production_settings():
-    library = MaterialLibrary.shipped()
-    assert library.settings == calibration_settings()
+@pytest.mark.parametrize("fidelity", FIDELITY_NAMES)
+def test_library_holds_the_shipped_materials_at_each_fidelitys_settings(fidelity):
+    library = MaterialLibrary.shipped(fidelity)
+    assert fidelity in library.fidelities
+    library.check(calibration_settings(fidelity))
     by_name = dict(library)
     assert set(SHIPPED) <= set(by_name)
     for name, target in SHIPPED.items():
@@ -23,19 +29,20 @@ def test_library_holds_the_shipped_materials_at_production_settings():
         assert all(abs(a - target) <= ACCEPT_DEG for a in m.measured_aor_deg), name
 
 
+@pytest.mark.parametrize("fidelity", LIBRARIES)
 @pytest.mark.parametrize("name", list(SHIPPED))
-def test_a_library_set_re_measures_within_2_degrees(name):
+def test_a_library_set_re_measures_within_2_degrees(name, fidelity):
     # the set the calibration measured closest to the target: a mean of three tests scatters by about 1°
     # for the free-flowing powders and up to 2° for the cohesive ones (flour's set 3: 52.4° at calibration,
     # 49.0° with other seeds), and the set chosen as closest is the one whose three tests were luckiest
     # (semolina's set 6: 41.0° at calibration, 39.8–40.1° over ten seeds), so a mean of three fresh tests
     # fails by chance about once in eight: six tests halve the scatter's reach
-    library = MaterialLibrary.shipped()
+    library = MaterialLibrary.shipped(fidelity)
     material = library[name]
     errors = [abs(a - material.aor_deg) for a in material.measured_aor_deg]
     best = errors.index(min(errors))
     (row,) = check_library(library, names=[name], sets=[best], seed=31_000, repeats=6)
-    assert row.ok, f"{name}: set {best} re-measured {row.angles_deg} against {row.target_deg}"
+    assert row.ok, f"{name} ({fidelity}): set {best} re-measured {row.angles_deg} against {row.target_deg}"
 
 
 def test_a_library_gives_each_fidelity_the_solver_settings_it_was_calibrated_at():

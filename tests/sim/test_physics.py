@@ -21,7 +21,7 @@ from powder_codesign.sim.config import GRAVITY
 from powder_codesign.sim.loading import brim_full_particles, scoop
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.particles import ParticleSystem
-from tests.sim.conftest import MAX_STEP, scooped_sim
+from tests.sim.conftest import MAX_STEP, powder, scooped_sim
 
 IN_DISTRIBUTION = ("sand", "salt", "sugar", "semolina")
 SHAKE_TIME = 0.05  # each way, s
@@ -30,8 +30,7 @@ SHAKE_TIME = 0.05  # each way, s
 @cache
 def max_steps(design: str, material: str, parameter_set: int, fidelity: str) -> tuple[float, float, float]:
     """(in vial, spilled, left the tool) in mg after 10 maximal steps from a 90 % fill."""
-    params = load_library()[material].parameter_sets[parameter_set]
-    sim = scooped_sim(ToolDesign.preset(design), params, fidelity)
+    sim = scooped_sim(ToolDesign.preset(design), powder(material, fidelity, parameter_set), fidelity)
     for _ in range(10):
         result = sim.step(*MAX_STEP)
     return result.dispensed_mg, result.spilled_mg, result.dispensed_mg + result.spilled_mg
@@ -71,7 +70,7 @@ def test_a_layer_on_a_shaken_plate_stays_put_below_its_wall_friction_and_slides_
 
 # ------------------------------------------------------------------------------------------ a heap
 def test_a_heap_flattens_under_shaking_and_faster_when_shaken_harder():
-    params = load_library()["salt"].parameter_sets[0]
+    params = powder("salt")
     config = fidelity_config("low")
     setup = AorSetup()
     heap = measure_aor(params, config, seed=1, setup=setup)
@@ -96,8 +95,7 @@ def test_a_heap_flattens_under_shaking_and_faster_when_shaken_harder():
 def _tilted(material: str, seed: int, to_deg: float) -> tuple[float, float]:
     """(the pitch at which a brim-full standard tool, tilted 3° at a time to *to_deg* without shaking, first
     loses 1 mg; the fraction of its load lost by then), for bed *seed* of the powder's first parameter set."""
-    params = load_library()[material].parameter_sets[0]
-    sim = scooped_sim(ToolDesign(), params, "low", fill=1.0, seed=seed)
+    sim = scooped_sim(ToolDesign(), powder(material), "low", fill=1.0, seed=seed)
     load = sim.n_initial * sim.config.particle_mass_mg
     onset = math.inf
     while math.degrees(sim.pitch) < to_deg - 1e-9:
@@ -176,7 +174,7 @@ def _derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.n
 
 
 def test_no_commanded_motion_exceeds_the_arm_limits():
-    design, params = ToolDesign(), load_library()["salt"].parameter_sets[0]
+    design, params = ToolDesign(), powder("salt")
     full = brim_full_particles(design, fidelity_config("low"))
     sim = _Recording(design, fidelity_config("low"), seed=0)
     sim.load(scoop(design, params, full, fidelity_config("low"))[: full // 2], params)

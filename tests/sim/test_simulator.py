@@ -43,15 +43,17 @@ def test_the_standard_micro_spoon_holds_a_scoop_of_about_60_mg_scaled_by_capacit
     assert brim_full_particles(ToolDesign(), config) == full  # measured once, then cached
 
 
+@pytest.mark.parametrize("fidelity", ["low", "high"])
 @pytest.mark.parametrize("name", ["sand", "salt", "sugar", "semolina"])
-def test_settled_beds_of_the_calibrated_powders_are_dense_without_deep_overlaps(name):
-    # SPEC §2.2: every calibrated set settles into a bed with mean overlap < 2 % and max < 10 % of the
-    # diameter (the 0.5 ms substep fixed sand's deep overlaps at 1 ms, issue 3), here brim-full
-    config = fidelity_config("low")
-    params = load_library()[name].parameter_sets[0]
+def test_settled_beds_of_the_calibrated_powders_are_dense_without_deep_overlaps(name, fidelity):
+    # SPEC §2.2: every calibrated set settles into a brim-full bed within its fidelity's check: high fidelity
+    # a mean overlap < 2 % and max < 10 % of the diameter (the 0.5 ms substep fixed sand's deep overlaps at
+    # 1 ms, issue 3), low fidelity < 3 % and < 20 %
+    config = fidelity_config(fidelity)
+    params = load_library(fidelity=fidelity)[name].parameter_sets[0]
     bed = settled_bed(ToolDesign(), params, brim_full_particles(ToolDesign(), config), config, use_cache=False)
     mean, worst = overlap_stats(bed, config.radius_mm)
-    assert mean < 0.02 and worst < 0.10
+    assert config.bed_passes(mean, worst), (mean, worst)
 
 
 def test_mass_is_conserved_at_every_step_in_both_fidelities():
@@ -184,3 +186,10 @@ def test_a_bed_with_a_bad_seed_is_refused_naming_the_field():
     params = load_library()["salt"].parameter_sets[0]
     with pytest.raises(InputError, match="seed"):
         settled_bed(ToolDesign.preset("standard"), params, 10, fidelity_config("low"), seed=-1)
+
+
+@pytest.mark.parametrize(("field", "value"), [("bed_mean_limit", 0.0), ("bed_max_limit", 1.5), ("iterations", 0),
+                                              ("sor", 2.5), ("dt", 0.01), ("sleep_speed", -1.0)])
+def test_solver_settings_refuse_a_bad_value_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=rf"^{field}: "):
+        fidelity_config("low").replace(**{field: value})

@@ -17,7 +17,7 @@ import numpy as np
 from powder_codesign.deploy.robot import Robot, RobotLimits
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim.config import Fidelity, fidelity_config
-from powder_codesign.sim.loading import load_settings, middle_load, settled_bed
+from powder_codesign.sim.loading import middle_load, settle_settings, settled_bed
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.motion import MotionConfig
 from powder_codesign.sim.simulator import MAX_PITCH_DEG, PowderSim, StepResult
@@ -87,7 +87,7 @@ class SimulatedRobot(Robot):
         checks.count(n_particles, "n_particles", checks.MAX_PARTICLES)
         params = params or ParticleParams()
         sim = PowderSim(design, config, motion, seed=seed)
-        sim.load(settled_bed(design, params, n_particles, load_settings(), seed=seed), params)
+        sim.load(settled_bed(design, params, n_particles, settle_settings(config), seed=seed), params)
         return cls(sim, limits, settle_after_incline=settle_after_incline, clock=clock)
 
     # ------------------------------------------------------------------ state

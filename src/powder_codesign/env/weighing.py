@@ -16,7 +16,7 @@ from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim import PowderSim
 from powder_codesign.sim.config import Fidelity
 from powder_codesign.sim.library import MaterialLibrary
-from powder_codesign.sim.loading import scoop
+from powder_codesign.sim.loading import scoop, settle_settings
 from powder_codesign.sim.materials import Material, load_library
 from powder_codesign.sim.simulator import MAX_PITCH_DEG, StepResult
 from powder_codesign.utils import checks
@@ -85,7 +85,8 @@ class PowderWeighingEnv(gym.Env):
         *materials*, *target_mg*, *fill*, *load_mg* one by one (giving both is a ``ValueError``; defaults
         are :class:`TaskConfig`'s).
     :param render_mode: ``None`` or ``"rgb_array"``.
-    :param library: materials by name (default: the shipped calibrated library).
+    :param library: materials by name (default: the fidelity's calibrated library, the user's merged over the
+        shipped one).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -112,7 +113,7 @@ class PowderWeighingEnv(gym.Env):
         if not isinstance(task, TaskConfig):
             raise InputError(f"task: {task!r} must be a TaskConfig")
         self.task = task
-        self.library = library if library is not None else load_library()
+        self.library = library if library is not None else load_library(fidelity=self.fidelity)
         if isinstance(self.library, MaterialLibrary):  # a plain mapping of materials is the caller's to vouch for
             self.library.check(self.config)
         unknown = [m for m in task.materials if m not in self.library]
@@ -129,10 +130,11 @@ class PowderWeighingEnv(gym.Env):
     # ------------------------------------------------------------------------------ episode
     def _bed(self, material: Material, index: int) -> np.ndarray:
         """The scoop (:func:`~powder_codesign.sim.loading.scoop`) of the largest load for this material and
-        parameter set (cached): its lowest n particles are a load of n."""
+        parameter set, settled at this fidelity's stepping (cached): its lowest n particles are a load of n."""
         key = (material.name, index)
         if key not in self._beds:
-            self._beds[key] = scoop(self.design, material.parameter_sets[index], self.particle_range[1])
+            self._beds[key] = scoop(self.design, material.parameter_sets[index], self.particle_range[1],
+                                    settle_settings(self.config))
         return self._beds[key]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

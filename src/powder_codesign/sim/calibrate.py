@@ -47,13 +47,7 @@ from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim.aor import measure_aor
 from powder_codesign.sim.config import SimConfig
 from powder_codesign.sim.library import MaterialLibrary, calibration_settings
-from powder_codesign.sim.loading import (
-    BED_MAX_OVERLAP,
-    BED_MEAN_OVERLAP,
-    brim_full_particles,
-    overlap_stats,
-    settled_bed,
-)
+from powder_codesign.sim.loading import brim_full_particles, overlap_stats, settled_bed
 from powder_codesign.sim.materials import DYNAMIC_RATIO, IN_DISTRIBUTION_NAMES, Material, ParticleParams
 from powder_codesign.utils import checks
 from powder_codesign.utils.log import logger, stderr_log
@@ -176,7 +170,7 @@ def _measure_mean(params: ParticleParams, config: SimConfig, seed: int, repeats:
 
 def bed_overlap(params: ParticleParams, config: SimConfig) -> tuple[float, float]:
     """Mean and max overlap (fractions of the diameter) of the brim-full bed of the standard tool that
-    *params* settle into at *config*: a set is kept only below 2 % and 10 % (SPEC §2.2)."""
+    *params* settle into at *config*: a set is kept only if it passes *config*'s bed check (SPEC §2.2)."""
     design = ToolDesign()
     bed = settled_bed(design, params, brim_full_particles(design, config), config, use_cache=False)
     return overlap_stats(bed, config.radius_mm)
@@ -244,12 +238,15 @@ def spread_points(gp: GaussianProcessRegressor, target: float, k: int, limit: fl
 def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDGET, seed: int = 0,
                        config: SimConfig | None = None, history: list[Evaluation] | None = None,
                        n_init: int = 8, note: str = "", wall_friction: float | None = None,
-                       repeats: int = REPEATS) -> Material:
+                       repeats: int = REPEATS, cohesion_limit: float | None = None) -> Material:
     """Calibrate *k* parameter sets of the powder *name* to the target angle of repose *aor_deg* with
     *budget* AoR tests of Bayesian optimisation (progress on stderr), at its friction against the tool
     *wall_friction* (default: :data:`WALL_FRICTION`'s, else :data:`DEFAULT_WALL_FRICTION`). *history*
     (appended to in place) holds earlier tests at the same *config* to start from. A candidate set is kept
-    if the mean of *repeats* fresh AoR tests lands within ±2° and its bed passes the bed check."""
+    if the mean of *repeats* fresh AoR tests lands within ±2° and its bed passes *config*'s bed check.
+    *cohesion_limit* caps the cohesion searched below :func:`max_cohesion`'s: a low-fidelity powder takes
+    its high-fidelity namesake's largest, so that both fidelities reach the angle by the same mechanism
+    (the AoR alone cannot tell friction from cohesion; high fidelity's stricter bed check chooses)."""
     checks.count(k, "k", checks.MAX_REPEATS)
     checks.count(repeats, "repeats", checks.MAX_REPEATS)
     checks.count(budget, "budget", checks.MAX_REPEATS)
@@ -259,6 +256,8 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
     config = config or calibration_settings()
     history = history if history is not None else []
     limit = max_cohesion(aor_deg)
+    if cohesion_limit is not None:
+        limit = min(limit, checks.number(cohesion_limit, "cohesion_limit", 0.0))
     wall = WALL_FRICTION.get(name, DEFAULT_WALL_FRICTION) if wall_friction is None else float(wall_friction)
     _unit_wall(wall)
 
@@ -311,7 +310,7 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
         mean, worst = bed_overlap(e.params, config)
         _log(f"[{name} {aor_deg:.0f}°] candidate {j + 1}: {e.aor_deg:.1f}° → re-measured {angle:.1f}°, "
              f"bed overlap {100 * mean:.2f} % / {100 * worst:.1f} %")
-        if abs(angle - aor_deg) <= ACCEPT_DEG and mean < BED_MEAN_OVERLAP and worst < BED_MAX_OVERLAP:
+        if abs(angle - aor_deg) <= ACCEPT_DEG and config.bed_passes(mean, worst):
             chosen.append(e)
             remeasured.append(angle)
         else:
@@ -337,19 +336,24 @@ def calibrate_material(name: str, aor_deg: float, k: int = 7, budget: int = BUDG
 
 def calibrate_library(targets: dict[str, float] | None, library: MaterialLibrary, out: str | Path, k: int = 7,
                       budget: int = BUDGET, seed: int = 0, notes: dict[str, str] | None = None,
-                      on_material: Callable[[Material], None] | None = None) -> MaterialLibrary:
+                      on_material: Callable[[Material], None] | None = None,
+                      like: MaterialLibrary | None = None) -> MaterialLibrary:
     """Calibrate *targets* (name → target AoR; default the shipped seven) at *library*'s solver settings with
     one shared history; each powder replaces its namesake in *library* (or is appended) and the library is
     written to *out* after each (:meth:`MaterialLibrary.write`, atomic). *notes*: the note per material
-    (default: where the target comes from). *on_material* is called with each calibrated powder."""
+    (default: where the target comes from). *on_material* is called with each calibrated powder. *like*: a
+    library whose namesakes cap each powder's cohesion (a low-fidelity library is calibrated like high
+    fidelity's, :func:`calibrate_material`'s *cohesion_limit*)."""
     targets = dict(SHIPPED if targets is None else targets)
     checks.seed(seed, count=max(len(targets), 1))  # powder i calibrates with seed + i
     history: list[Evaluation] = []
     for i, (name, aor) in enumerate(targets.items()):
         note = AOR_NOTE if name in IN_DISTRIBUTION_NAMES else f"target AoR {aor:g}° (SPEC §2.1)"
         note = (notes or {}).get(name, note)
+        cap = max((p.cohesion for p in like[name].parameter_sets), default=0.0) if like and name in like else None
         material = calibrate_material(name, aor, k=k, budget=budget, seed=seed + i, config=library.settings,
-                                      history=history, note=note, wall_friction=WALL_FRICTION.get(name))
+                                      history=history, note=note, wall_friction=WALL_FRICTION.get(name),
+                                      cohesion_limit=cap)
         library = library.updated([material], Path(out))
         library.write(out)
         if on_material is not None:

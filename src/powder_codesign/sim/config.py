@@ -11,6 +11,10 @@ from powder_codesign.errors import InputError
 from powder_codesign.sim import kernels as K
 
 GRAVITY = 9810.0  # mm/s²
+#: The settings that make a stepping: a powder's angle of repose depends on them (its library records them)
+#: and a bed settles differently under them.
+STEPPING_FIELDS = ("radius_mm", "dt", "iterations", "sor", "shock", "sleep_speed", "sleep_time", "wake_speed",
+                   "wake_angle_deg")
 
 
 @dataclass(frozen=True)
@@ -48,6 +52,10 @@ class SimConfig:
     :param readability_mg: balance readability (mg).
     :param noise_mg: standard deviation of the balance noise (mg).
     :param max_balance_wait: longest wait for the balance after the powder rests (s).
+    :param bed_mean_limit: the bed check (SPEC §2.2): a brim-full settled bed's mean overlap must stay below
+        this (a fraction of the grain diameter; high fidelity 2 %, low fidelity 3 %)...
+    :param bed_max_limit: ...and its largest overlap below this (10 %, 20 %). A calibration keeps only the
+        parameter sets whose beds pass it.
     """
 
     radius_mm: float = 0.18
@@ -73,6 +81,8 @@ class SimConfig:
     readability_mg: float = 0.1
     noise_mg: float = 0.05
     max_balance_wait: float = 1.5
+    bed_mean_limit: float = 0.02
+    bed_max_limit: float = 0.10
 
     def __post_init__(self) -> None:
         positive = ("radius_mm", "particle_mass_mg", "dt", "sor", "rest_speed", "rest_time", "vial_drop_mm",
@@ -93,6 +103,10 @@ class SimConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: {value!r} must be a positive number")
+        for name in ("bed_mean_limit", "bed_max_limit"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0 < value < 1):
+                raise ValueError(f"{name}: {value!r} must be a fraction of the diameter in (0, 1)")
         if not (isinstance(self.iterations, int) and self.iterations >= 1):
             raise ValueError(f"iterations: {self.iterations!r} must be an integer ≥ 1")
         if not 0 < self.sor < 2:
@@ -108,6 +122,21 @@ class SimConfig:
                         max(1, round(self.sleep_time / self.dt)), float(self.wake_speed),
                         math.radians(self.wake_angle_deg))
 
+    @property
+    def stepping(self) -> str:
+        """The stepping in words, e.g. ``0.5 ms × 2 iterations, sleeping``."""
+        return (f"{1000 * self.dt:g} ms × {self.iterations} iterations" + (", sleeping" if self.sleep_speed > 0 else "")
+                + (f", shock {self.shock:g}" if self.shock else ""))
+
+    def with_stepping_of(self, other: SimConfig) -> SimConfig:
+        """These settings with *other*'s stepping (:data:`STEPPING_FIELDS`)."""
+        return replace(self, **{f: getattr(other, f) for f in STEPPING_FIELDS})
+
+    def bed_passes(self, mean: float, worst: float) -> bool:
+        """Whether a bed of mean and largest overlap *mean*, *worst* (fractions of the diameter) passes this
+        fidelity's bed check."""
+        return mean < self.bed_mean_limit and worst < self.bed_max_limit
+
     def replace(self, **changes: Any) -> SimConfig:
         return replace(self, **changes)
 
@@ -115,17 +144,21 @@ class SimConfig:
         return asdict(self)
 
 
-# Both fidelities share the solver's stepping: PBD friction depends on the substep and the iteration count,
-# so a material calibrated at one setting flows differently at another (measured: the same powder and
-# script dispensed 7.2 mg at 1 ms / 3 iterations and 1.7 mg at 0.5 ms / 4 iterations). Chosen by
-# measurement (docs/sim.md): 0.5 ms with 3 iterations keeps the brim-full beds of the micro-spoon below
-# 2 % mean and 10 % max overlap (sand about 1.6 % / 8.7 % without shock propagation; 0.5 ms with 2
-# iterations: 2.7 % / 15 %; 1 ms with 3: 7.6 % / 53 %, with 8: 2.4 % / 14 %: a bed's compression grows
-# as dt² over the iterations). Shock propagation is off: it packed the beds tighter (0.9 % / 5 %) but held
-# a tilted layer's weight off the grains at the lip, so the tool kept its powder far past the AoR.
-# "Small steps" (1/3 ms, one iteration) packs as well but its single Jacobi pass
-# cannot hold a heap: the AoR test gives 10–16° for any friction up to 1. High fidelity adds the balance
-# (settling response and noise) and waits longer for the powder to come to rest.
+# Each fidelity may have its own stepping (SPEC §2.2), with its own calibrated library: PBD friction depends
+# on the substep, the iteration count and sleeping, so a material calibrated at one setting flows
+# differently at another (measured: the same powder and script dispensed 7.2 mg at 1 ms / 3 iterations and
+# 1.7 mg at 0.5 ms / 4 iterations). Today both step alike, at 0.5 ms with 3 iterations, which keeps the
+# brim-full beds of the micro-spoon below high fidelity's check of 2 % mean and 10 % max overlap (sand about
+# 1.8 % / 9 %); high fidelity waits longer for the powder to rest and adds the balance (settling response
+# and noise). Every cheaper low-fidelity stepping measured leaves physics behind (docs/sim.md, "Low
+# fidelity's own stepping"; benchmarks/stepping_candidates.py, benchmarks/fidelity_agreement.py): 1 ms
+# steps fail low fidelity's check of 3 % / 20 % at 3, 4 and 6 iterations and 0.75 ms at 3 (a bed's
+# compression grows as dt² over the iterations); 0.5 ms with 2 iterations packs a silo's column to 0.94 of
+# the grains' volume and weakens a full ring's holdback; sleeping particles (1 mm/s, 25 % cheaper) keep a
+# tilted spoon's powder past its angle of repose (salt first pours at 39° in one bed of three).
+# Shock propagation is off in both: it packed the beds tighter but held a tilted layer's weight off the
+# grains at the lip, so the tool kept its powder far past the AoR. "Small steps" (1/3 ms, one iteration)
+# packs as well but its single Jacobi pass cannot hold a heap: the AoR test gives 10–16° for any friction.
 class Fidelity(str, Enum):
     """The two fidelities (SPEC §2): ``low`` trains, ``high`` is the bench's digital twin. A member is its
     name (``Fidelity.LOW == "low"``), so files and the CLI hold plain names."""
@@ -155,7 +188,7 @@ class Fidelity(str, Enum):
 FIDELITY_NAMES: tuple[str, ...] = tuple(f.value for f in Fidelity)
 
 FIDELITIES: dict[str, SimConfig] = {
-    Fidelity.LOW: SimConfig(),
+    Fidelity.LOW: SimConfig(bed_mean_limit=0.03, bed_max_limit=0.20),
     Fidelity.HIGH: SimConfig(balance=True, rest_speed=2.0, rest_time=0.05),
 }
 

@@ -1,15 +1,18 @@
 """The material library and its file (SPEC §2.1): where it lives, its version, the solver settings its
 powders were calibrated at, reading and writing it, and a user's library merged over the shipped one.
 
-Two files, one format::
+A fidelity that steps the solver its own way has its own library (SPEC §2.2): high fidelity's file is
+``materials.json``, low fidelity's ``materials-low.json`` once its stepping differs; while it steps as high
+fidelity does (today: no cheaper stepping measured keeps the physics), it reads ``materials.json`` too.
+Two places, one format::
 
     {"version": 1, "settings": {…SimConfig…}, "materials": [{…Material…}, …]}
 
-- the *shipped* library, ``powder_codesign/data/materials.json``, inside the installed package: read
-  only (a reinstall replaces it);
-- the *user* library, ``<user data dir>/powder-codesign/materials.json`` (platformdirs; or
-  ``$POWDER_CODESIGN_DATA/materials.json``): what ``materials calibrate`` writes by default. Its powders
-  are merged over the shipped ones (a name in both: the user's), and it survives a reinstall.
+- the *shipped* libraries, ``powder_codesign/data/materials[-low].json``, inside the installed package:
+  read only (a reinstall replaces them);
+- the *user* libraries, ``<user data dir>/powder-codesign/materials[-low].json`` (platformdirs; or
+  ``$POWDER_CODESIGN_DATA/…``): what ``materials calibrate`` writes by default. Their powders are merged
+  over the shipped ones (a name in both: the user's), and they survive a reinstall.
 
 A powder's parameters reproduce its angle of repose only at the solver settings it was calibrated at
 (substep, iterations, over-relaxation, shock propagation, particle size): :meth:`MaterialLibrary.check`
@@ -28,32 +31,39 @@ from pathlib import Path
 from typing import Any
 
 from powder_codesign.errors import InputError
-from powder_codesign.sim.config import Fidelity, SimConfig, fidelity_config
+from powder_codesign.sim.config import STEPPING_FIELDS, Fidelity, SimConfig, fidelity_config
 from powder_codesign.sim.materials import Material
 
-LIBRARY_FILE = "materials.json"
+#: Each fidelity's library file name when its stepping is its own (high fidelity's is every library's that
+#: steps as it does).
+LIBRARY_FILES = {Fidelity.LOW: "materials-low.json", Fidelity.HIGH: "materials.json"}
 LIBRARY_VERSION = 1
 APP_NAME = "powder-codesign"
 #: Solver settings on which a calibrated angle of repose depends: a library is valid only at these.
-CALIBRATION_FIELDS = ("radius_mm", "dt", "iterations", "sor", "shock")
-#: The fidelity whose settings powders are calibrated at (both fidelities share the solver's stepping).
-CALIBRATION_FIDELITY = Fidelity.LOW
+CALIBRATION_FIELDS = STEPPING_FIELDS
 
 
-def shipped_path() -> Path:
-    """The library shipped inside the installed package (read only)."""
-    return Path(str(resources.files("powder_codesign") / "data" / LIBRARY_FILE))
+def library_file(fidelity: str | Fidelity = Fidelity.LOW) -> str:
+    """The file name of *fidelity*'s library: its own, or high fidelity's while it steps as that one does."""
+    fidelity = Fidelity.parse(fidelity)
+    same = not _differences(fidelity.config, Fidelity.HIGH.config)
+    return LIBRARY_FILES[Fidelity.HIGH if same else fidelity]
 
 
-def user_path() -> Path:
-    """The user's library: ``$POWDER_CODESIGN_DATA/materials.json``, else in the user data directory
+def shipped_path(fidelity: str | Fidelity = Fidelity.LOW) -> Path:
+    """*fidelity*'s library shipped inside the installed package (read only)."""
+    return Path(str(resources.files("powder_codesign") / "data" / library_file(fidelity)))
+
+
+def user_path(fidelity: str | Fidelity = Fidelity.LOW) -> Path:
+    """The user's library of *fidelity*: in ``$POWDER_CODESIGN_DATA``, else in the user data directory
     (platformdirs: ``~/.local/share/powder-codesign`` on Linux), outside the installed package."""
     root = os.environ.get("POWDER_CODESIGN_DATA")
     if not root:
         import platformdirs
 
         root = platformdirs.user_data_dir(APP_NAME, appauthor=False)
-    return Path(root) / LIBRARY_FILE
+    return Path(root) / library_file(fidelity)
 
 
 def _installed(path: Path) -> bool:
@@ -61,9 +71,9 @@ def _installed(path: Path) -> bool:
     return any(part in ("site-packages", "dist-packages") for part in path.resolve().parts)
 
 
-def calibration_settings() -> SimConfig:
-    """The solver settings a new library is calibrated at."""
-    return fidelity_config(CALIBRATION_FIDELITY)
+def calibration_settings(fidelity: str | Fidelity = Fidelity.LOW) -> SimConfig:
+    """The solver settings a new library of *fidelity* is calibrated at: the fidelity's own."""
+    return fidelity_config(fidelity)
 
 
 def _differences(a: SimConfig, b: SimConfig) -> list[str]:
@@ -84,7 +94,7 @@ class MaterialLibrary(Mapping[str, Material]):
     """
 
     materials: tuple[Material, ...] = ()
-    settings: SimConfig = field(default_factory=calibration_settings)
+    settings: SimConfig = field(default_factory=calibration_settings)  # low fidelity's
     path: Path | None = None
     version: int = LIBRARY_VERSION
     sources: Mapping[str, Path] = field(default_factory=dict)
@@ -165,16 +175,16 @@ class MaterialLibrary(Mapping[str, Material]):
 
     # ------------------------------------------------------------------------------ combining
     @classmethod
-    def shipped(cls) -> MaterialLibrary:
-        return cls.read(shipped_path())
+    def shipped(cls, fidelity: str | Fidelity = Fidelity.LOW) -> MaterialLibrary:
+        return cls.read(shipped_path(fidelity))
 
     @classmethod
-    def load(cls, path: str | Path | None = None) -> MaterialLibrary:
-        """The library at *path*, or (default) the shipped library with the user's merged over it."""
+    def load(cls, path: str | Path | None = None, fidelity: str | Fidelity = Fidelity.LOW) -> MaterialLibrary:
+        """The library at *path*, or (default) *fidelity*'s shipped library with the user's merged over it."""
         if path is not None:
             return cls.read(path)
-        library = cls.shipped()
-        user = user_path()
+        library = cls.shipped(fidelity)
+        user = user_path(fidelity)
         return library.merged(cls.read(user)) if user.is_file() else library
 
     def merged(self, other: MaterialLibrary) -> MaterialLibrary:
@@ -203,17 +213,27 @@ class MaterialLibrary(Mapping[str, Material]):
     def solver_config(self, fidelity: str | Fidelity = Fidelity.LOW) -> SimConfig:
         """The *fidelity*'s settings with the solver fields these powders were calibrated at (for a library
         calibrated at other settings than the shipped one's, e.g. to compare solvers)."""
-        return fidelity_config(fidelity).replace(**{f: getattr(self.settings, f) for f in CALIBRATION_FIELDS})
+        return fidelity_config(fidelity).with_stepping_of(self.settings)
+
+    @property
+    def fidelities(self) -> tuple[Fidelity, ...]:
+        """The fidelities whose stepping these powders were calibrated at (none, one or both)."""
+        return tuple(f for f in Fidelity if not _differences(self.settings, f.config))
 
     def check(self, config: SimConfig) -> None:
         """Refuse to run at solver settings *config* other than those the powders were calibrated at."""
         changed = _differences(self.settings, config)
         if changed:
+            running = next((f for f in Fidelity if not _differences(config, f.config)), None)
+            fix = (f"use the library calibrated at this stepping ({library_file(running)}) or recalibrate them "
+                   f"('powder-codesign materials calibrate --fidelity {running}')" if running is not None
+                   else "recalibrate them ('powder-codesign materials calibrate')")
             raise InputError(f"library: {self.path or 'the material library'} was calibrated at other solver "
                              f"settings ({', '.join(changed)}; library ≠ running); its powders would not have "
-                             f"their angles of repose: recalibrate them ('powder-codesign materials calibrate')")
+                             f"their angles of repose: {fix}")
 
 
-def load_library(path: str | Path | None = None) -> MaterialLibrary:
-    """The materials of the file *path*, or (default) the shipped library with the user's merged over it."""
-    return MaterialLibrary.load(path)
+def load_library(path: str | Path | None = None, fidelity: str | Fidelity = Fidelity.LOW) -> MaterialLibrary:
+    """The materials of the file *path*, or (default) *fidelity*'s shipped library with the user's merged
+    over it."""
+    return MaterialLibrary.load(path, fidelity)

@@ -19,14 +19,12 @@ from powder_codesign.utils.io import atomic_write_bytes
 
 #: The initial load as a fraction of the tool's measured capacity: a scoop fills it 80–100 % (SPEC §3).
 DEFAULT_FILL: tuple[float, float] = (0.8, 1.0)
-#: Every load settles at the training fidelity's settings: a bed is the same bed in both fidelities.
+#: Every load is counted and settled at the training fidelity's settings (with the running fidelity's stepping
+#: where it has its own: :func:`settle_settings`): a load is the same count of particles in both fidelities.
 LOAD_FIDELITY = Fidelity.LOW
 
 BED_VERSION = 4  # bump when the solver's physics or the geometry changes: older cached beds are stale
 SETTLE_SECONDS = 1.0
-
-
-BED_MEAN_OVERLAP, BED_MAX_OVERLAP = 0.02, 0.10  # a settled bed's limits, fractions of the diameter (SPEC §2.2)
 
 
 def overlap_stats(positions: np.ndarray, radius: float) -> tuple[float, float]:
@@ -123,8 +121,14 @@ def load_particles(design: ToolDesign, model: str = "capacity", config: SimConfi
 
 
 def load_settings() -> SimConfig:
-    """The solver settings every initial load is settled and counted at (:data:`LOAD_FIDELITY`'s)."""
+    """The solver settings every initial load is counted and settled at (:data:`LOAD_FIDELITY`'s)."""
     return fidelity_config(LOAD_FIDELITY)
+
+
+def settle_settings(config: SimConfig) -> SimConfig:
+    """The settings a bed to be run at *config* settles at: the load's, with *config*'s stepping (the same
+    bed in both fidelities while they step alike)."""
+    return load_settings().with_stepping_of(config)
 
 
 def load_range(design: ToolDesign, fill: tuple[float, float] = DEFAULT_FILL,
@@ -190,3 +194,15 @@ def scoop(design: ToolDesign, params: ParticleParams, most: int, config: SimConf
     bed = settled_bed(design, params, most + max(1, round(SCOOP_SPARE * most)), config or load_settings(),
                       seed=seed)
     return bed[np.argsort(bed[:, 2], kind="stable")]
+
+
+def scooped_sim(design: ToolDesign, params: ParticleParams, config: SimConfig, fill: float = 0.9, seed: int = 0):
+    """A :class:`~powder_codesign.sim.simulator.PowderSim` at *config* whose *design* is loaded as the task
+    loads it: the lowest *fill* of its brim-full (capacity) bed, counted at the load's settings and settled
+    at them with *config*'s stepping, bed *seed*."""
+    from powder_codesign.sim.simulator import PowderSim
+
+    full = brim_full_particles(design, load_settings())
+    sim = PowderSim(design, config, seed=0)
+    sim.load(scoop(design, params, full, settle_settings(config), seed=seed)[:round(fill * full)], params)
+    return sim

@@ -125,12 +125,12 @@ class Material:
         )
 
 
-def load_library(path: str | Path | None = None):
-    """The :class:`~powder_codesign.sim.library.MaterialLibrary` at *path*, or (default) the shipped library
-    with the user's merged over it."""
+def load_library(path: str | Path | None = None, fidelity: str | None = None):
+    """The :class:`~powder_codesign.sim.library.MaterialLibrary` at *path*, or (default) *fidelity*'s shipped
+    library with the user's merged over it (default: the training fidelity's)."""
     from powder_codesign.sim.library import MaterialLibrary
 
-    return MaterialLibrary.load(path)
+    return MaterialLibrary.load(path) if fidelity is None else MaterialLibrary.load(path, fidelity)
 
 
 def get_material(name: str, library: Mapping[str, Material] | None = None) -> Material:

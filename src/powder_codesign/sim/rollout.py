@@ -14,7 +14,7 @@ from powder_codesign.errors import InputError
 from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim import motion
 from powder_codesign.sim.config import Fidelity, SimConfig, fidelity_config
-from powder_codesign.sim.loading import load_settings, middle_load, settled_bed
+from powder_codesign.sim.loading import middle_load, settle_settings, settled_bed
 from powder_codesign.sim.materials import ParticleParams
 from powder_codesign.sim.simulator import MAX_PITCH_DEG, PowderSim, StepResult
 from powder_codesign.sim.snapshot import Snapshot
@@ -173,7 +173,7 @@ def rollout(design: ToolDesign, material_params: ParticleParams, actions: Sequen
 
     clock = time.perf_counter()
     sim = PowderSim(design, config, seed=seed)
-    sim.load(settled_bed(design, material_params, int(n), load_settings(), seed=seed), material_params)
+    sim.load(settled_bed(design, material_params, int(n), settle_settings(config), seed=seed), material_params)
     curve, snaps, results = [], [], []
 
     def add(point: CurvePoint, snap: Snapshot) -> None:
