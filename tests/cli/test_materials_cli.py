@@ -9,6 +9,7 @@ import pytest
 from powder_codesign.cli.common import run_cli
 from powder_codesign.cli.main import cli
 from powder_codesign.sim.calibrate import SHIPPED
+from powder_codesign.sim.config import FIDELITY_NAMES
 from powder_codesign.sim.library import MaterialLibrary, shipped_path, user_path
 
 
@@ -29,7 +30,9 @@ def test_list_shows_the_shipped_library_and_where_the_user_library_goes(capsys):
     assert rows["sand"]["target_aor_deg"] == 28.0 and rows["sand"]["in_distribution"]
     assert not rows["flour"]["in_distribution"] and rows["flour"]["sets"] == 7
     code, out, _ = run(capsys, "materials", "list")
-    assert code == 0 and "semolina" in out and "in distribution" in out
+    assert code == 0 and "semolina" in out and "in distribution" in out and "(low fidelity)" in out
+    code, out, _ = run(capsys, "materials", "list", "--fidelity", "high", "--json")
+    assert code == 0 and json.loads(out)["path"] == str(shipped_path("high"))
 
 
 def test_aor_of_explicit_parameters_writes_the_heap_png(capsys, tmp_path):
@@ -57,34 +60,38 @@ def test_aor_errors_are_one_line_with_exit_2(capsys):
 def test_calibrate_merges_a_user_powder_into_a_library(capsys, tmp_path):
     path = tmp_path / "lib.json"
     code, out, err = run(capsys, "materials", "calibrate", "mine=30", "--budget", "2", "--k", "1", "--library",
-                         str(path), "--json")
+                         str(path), "--fidelity", "low", "--json")
     assert code == 0, err
-    assert [r["name"] for r in json.loads(out)["materials"]] == ["mine"]
+    (done,) = json.loads(out)["libraries"]
+    assert done["fidelities"] == ["low"] and [r["name"] for r in done["materials"]] == ["mine"]
     code, _, err = run(capsys, "materials", "calibrate", "other=40", "--budget", "1", "--k", "1", "--library",
-                       str(path))
+                       str(path), "--fidelity", "low")
     assert code == 0, err
     materials = list(MaterialLibrary.read(path).values())
     assert [m.name for m in materials] == ["mine", "other"]  # merged, not replaced
     assert materials[0].note.startswith("user powder")
     # free-flowing powders (AoR ≤ 40°) are calibrated without cohesion
     assert all(p.cohesion == 0.0 for m in materials for p in m.parameter_sets)
-    code, _, err = run(capsys, "materials", "calibrate", "mine", "--library", str(path))
+    code, _, err = run(capsys, "materials", "calibrate", "mine", "--library", str(path), "--fidelity", "low")
     assert code == 2 and "NAME=AOR" in err
 
 
-def test_a_user_powder_goes_to_the_user_library_and_survives_a_reinstall(capsys):
-    shipped = shipped_path().read_bytes()
+def test_a_user_powder_goes_to_the_user_libraries_and_survives_a_reinstall(capsys):
+    shipped = {f: shipped_path(f).read_bytes() for f in FIDELITY_NAMES}
     code, _, err = run(capsys, "materials", "calibrate", "mine=30", "--budget", "1", "--k", "1")
     assert code == 0, err
-    assert shipped_path().read_bytes() == shipped  # the installed package is never written
-    assert [m.name for m in MaterialLibrary.read(user_path()).values()] == ["mine"]
-    # a reinstall replaces the package's files, not the user's: the powder is still looked up everywhere
-    merged = MaterialLibrary.load()
-    assert "mine" in merged and set(SHIPPED) <= set(merged) and merged.sources["mine"] == user_path()
+    for fidelity in FIDELITY_NAMES:  # calibrated at each fidelity's stepping, into its user library
+        assert shipped_path(fidelity).read_bytes() == shipped[fidelity]  # the installed package is never written
+        user = MaterialLibrary.read(user_path(fidelity))
+        assert [m.name for m in user.values()] == ["mine"] and fidelity in user.fidelities
+        # a reinstall replaces the package's files, not the user's: the powder is still looked up everywhere
+        merged = MaterialLibrary.load(fidelity=fidelity)
+        assert "mine" in merged and set(SHIPPED) <= set(merged) and merged.sources["mine"] == user_path(fidelity)
     code, out, _ = run(capsys, "materials", "list", "--json")
     listing = json.loads(out)
     assert listing["user_exists"] and {r["name"]: r["source"] for r in listing["materials"]}["mine"] == str(user_path())
-    user_path().unlink()
+    for path in {user_path(f) for f in FIDELITY_NAMES}:  # one file where the fidelities step alike
+        path.unlink()
 
 
 def test_a_library_calibrated_at_other_settings_is_refused(tmp_path):
@@ -99,6 +106,24 @@ def test_a_library_calibrated_at_other_settings_is_refused(tmp_path):
         gym.make("PowderWeighing-v0", library=MaterialLibrary.read(tmp_path / "old.json"))
     with pytest.raises(ValueError, match="other solver settings"):
         MaterialLibrary.shipped().merged(other)
+    # a library of another stepping (sleeping particles) is refused, naming the library of this one
+    sleeping = MaterialLibrary(tuple(MaterialLibrary.shipped().values()),
+                               calibration_settings().replace(sleep_speed=1.0))
+    with pytest.raises(ValueError, match=r"sleep_speed 1.0 ≠ 0.0.*use the library calibrated at this stepping "
+                                         r"\(materials.json\)"):
+        gym.make("PowderWeighing-v0", fidelity="high", library=sleeping)
+
+
+def test_each_fidelity_ships_the_same_powders_calibrated_at_its_stepping():
+    # each fidelity reads the library calibrated at its stepping: its own file where it steps its own way,
+    # high fidelity's where it steps as that one does
+    libraries = {f: MaterialLibrary.shipped(f) for f in FIDELITY_NAMES}
+    for fidelity, library in libraries.items():
+        assert fidelity in library.fidelities
+        assert (shipped_path(fidelity) == shipped_path("high")) == (set(library.fidelities) == set(FIDELITY_NAMES))
+    low, high = libraries["low"], libraries["high"]
+    assert list(low) == list(high) and all(low[n].aor_deg == high[n].aor_deg for n in low)
+    assert all(len(low[n].parameter_sets) == len(high[n].parameter_sets) == 7 for n in low)
 
 
 def test_nothing_is_written_into_an_installed_package(tmp_path):

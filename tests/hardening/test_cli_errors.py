@@ -36,7 +36,7 @@ def test_unwritable_outputs_are_one_line_errors(capsys, blocked, trained_run, ex
         ["grid", "--settings", "demo", "--out", blocked],
         ["report", "--run", tmp_path / "search", "--out", blocked, "--no-animation"],
         ["export-policy", "--run", trained_run, "--out", blocked / "p.onnx"],
-        ["materials", "calibrate", "mine=30", "--budget", "1", "--library", blocked / "lib.json"],
+        ["materials", "calibrate", "mine=30", "--budget", "1", "--fidelity", "low", "--library", blocked / "lib.json"],
         ["deploy", "--policy", exported_policy, "--log", blocked / "log.jsonl", "--steps", "1"],
     ]
     for args in cases:

@@ -218,10 +218,15 @@ def powder_options(func: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def resolve_powder(material: str | None, parameter_set: int, friction: float | None, cohesion: float | None,
-                   wall_friction: float | None, library: Path | None, default: str | None = None):
+                   wall_friction: float | None, library: Path | None, default: str | None = None,
+                   fidelity: str | None = None):
     """The particle parameters :func:`powder_options` ask for and a label (``sand (parameter set 0)`` or
-    ``None`` for explicit parameters); *default*: the material when none is given."""
+    ``None`` for explicit parameters); *default*: the material when none is given; a material's parameters
+    are *fidelity*'s (default: the training fidelity's; its library, which must be calibrated at its stepping)."""
+    from powder_codesign.sim.config import FIDELITY_NAMES, fidelity_config
     from powder_codesign.sim.materials import ParticleParams, load_library
+
+    fidelity = fidelity or FIDELITY_NAMES[0]
 
     explicit = {"--friction": friction, "--cohesion": cohesion, "--wall-friction": wall_friction}
     if any(v is not None for v in explicit.values()):
@@ -233,7 +238,9 @@ def resolve_powder(material: str | None, parameter_set: int, friction: float | N
         raise click.UsageError("give --material NAME or particle parameters (--friction, --cohesion, "
                                "--wall-friction)")
     try:
-        found = load_library(library).material(name)
+        found_library = load_library(library, fidelity)
+        found_library.check(fidelity_config(fidelity))
+        found = found_library.material(name)
     except FileNotFoundError as exc:
         raise click.UsageError(f"--material {name}: {exc}, or give --friction/--cohesion instead") from None
     if not found.parameter_sets:

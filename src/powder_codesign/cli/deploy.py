@@ -162,10 +162,10 @@ def deploy_command(policy_file, balance_spec, baud, parity, robot_spec, dry_run,
     design = ToolDesign.from_dict(card.design) if not explicit else resolve_design(preset, depth, width, spikes)
     steps = steps or int(card.task.get("steps", 10))
     trained_on = card.task.get("materials") or ["sand"]
-    params, name = resolve_powder(material, parameter_set, friction, cohesion, wall_friction, library,
-                                  default=trained_on[0])
-    powder = f"{name} (parameter set {parameter_set})" if name else f"friction {params.friction_static:g}"
     fidelity = fidelity or card.task.get("fidelity") or Fidelity.LOW.value
+    params, name = resolve_powder(material, parameter_set, friction, cohesion, wall_friction, library,
+                                  default=trained_on[0], fidelity=fidelity)
+    powder = f"{name} (parameter set {parameter_set})" if name else f"friction {params.friction_static:g}"
     trained = card.task.get("load_mg")
     load = TaskConfig(fill=tuple(card.task.get("fill") or DEFAULT_FILL),
                       load_mg=load_mg if load_mg is not None else (tuple(trained) if trained else None))

@@ -14,6 +14,7 @@ from powder_codesign.cli.common import (
     Bounded,
     count,
     emit,
+    fidelity_option,
     library_option,
     out_option,
     powder_options,
@@ -22,6 +23,7 @@ from powder_codesign.cli.common import (
     resolve_powder,
 )
 from powder_codesign.errors import InputError
+from powder_codesign.sim.config import FIDELITY_NAMES, Fidelity
 from powder_codesign.sim.library import MaterialLibrary, shipped_path, user_path
 from powder_codesign.utils import checks
 from powder_codesign.utils.io import writable_folder
@@ -62,21 +64,29 @@ def materials() -> None:
     """Powders: list the calibrated library, run the angle-of-repose test, calibrate or check powders."""
 
 
+#: ``materials calibrate --fidelity``'s choice of calibrating at each fidelity's stepping in turn.
+BOTH = "both"
+_FIDELITY_HELP = "Whose library: each fidelity steps the solver its own way and has its own calibrated powders."
+
+
 @materials.command("list")
 @library_option()
+@fidelity_option(_FIDELITY_HELP)
 @JSON_OPTION
-def list_materials(library: Path | None, as_json: bool) -> None:
+def list_materials(library: Path | None, fidelity: str, as_json: bool) -> None:
     """The library: target AoR and the re-measured AoR of each material's parameter sets (degrees); the
     shipped library's path and the user library's (merged over it)."""
-    found = MaterialLibrary.load(library)
-    user = user_path()
-    emit({"path": str(library or shipped_path()), "user_path": None if library is not None else str(user),
-          "user_exists": library is None and user.is_file(), "materials": library_rows(found)}, as_json, _listing)
+    found = MaterialLibrary.load(library, fidelity)
+    user = user_path(fidelity)
+    emit({"path": str(library or shipped_path(fidelity)), "user_path": None if library is not None else str(user),
+          "user_exists": library is None and user.is_file(), "fidelity": fidelity,
+          "materials": library_rows(found)}, as_json, _listing)
 
 
 def _listing(result: dict[str, Any]) -> str:
     user = result["user_path"]
-    where = [f"library  {result['path']}"] + ([f"user     {user}{'' if result['user_exists'] else ' (none yet)'}"]
+    where = [f"library  {result['path']} ({result['fidelity']} fidelity)"] + (
+        [f"user     {user}{'' if result['user_exists'] else ' (none yet)'}"]
                                                if user else [])
     return "\n".join([*where, _table(result)])
 
@@ -89,25 +99,28 @@ def _listing(result: dict[str, Any]) -> str:
 @click.option("--png", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Heap picture (default: OUT/<name>.png).")
 @out_option("aor", "Folder of the heap picture.")
+@fidelity_option("Whose stepping the heap is poured at (and, with --material, whose library).")
 @JSON_OPTION
 def aor(material: str | None, parameter_set: int, friction: float | None, cohesion: float | None,
         wall_friction: float | None, library: Path | None, cohesion_range: float | None, seed: int,
-        png: Path | None, out: Path, as_json: bool) -> None:
-    """Pour a heap on the fixed-base cone and measure its angle of repose at the production settings."""
+        png: Path | None, out: Path, fidelity: str, as_json: bool) -> None:
+    """Pour a heap on the fixed-base cone and measure its angle of repose at a fidelity's settings."""
     from dataclasses import asdict, replace
 
     from powder_codesign.sim.aor import measure_aor
+    from powder_codesign.sim.config import fidelity_config
     from powder_codesign.viz.aor import plot_heap
 
     if cohesion_range is not None and material is not None:
         raise click.UsageError("--cohesion-range applies to explicit parameters (--friction, --cohesion, …) only")
-    params, name = resolve_powder(material, parameter_set, friction, cohesion, wall_friction, library)
+    params, name = resolve_powder(material, parameter_set, friction, cohesion, wall_friction, library,
+                                  fidelity=fidelity)
     if cohesion_range is not None:
         params = replace(params, cohesion_range=cohesion_range)
-    target = MaterialLibrary.load(library).material(name).aor_deg if name else None
+    target = MaterialLibrary.load(library, fidelity).material(name).aor_deg if name else None
     label = f"{name}-{parameter_set}" if name else "custom"
-    progress(f"pouring a heap of {label} (seed {seed}) …")
-    result = measure_aor(params, seed=seed)
+    progress(f"pouring a heap of {label} (seed {seed}, {fidelity} fidelity) …")
+    result = measure_aor(params, fidelity_config(fidelity), seed=seed)
     png = png if png is not None else out / f"{label}.png"
     title = f"{label}: AoR {result.angle_deg:.1f}°" + (f" (target {target:g}°)" if target is not None else "")
     plot_heap(result, png, title=title)
@@ -147,28 +160,57 @@ def parse_targets(items: list[str]) -> dict[str, float]:
               help="Parameter sets kept per material.")
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the optimiser and the pours.")
 @library_option()
+@click.option("--fidelity", type=click.Choice([BOTH, *FIDELITY_NAMES]), default=BOTH, show_default=True,
+              help="Whose stepping to calibrate at, into whose library (both: each in turn, into both user "
+                   "libraries, once where they step alike; with --library and two steppings, name one).")
 @JSON_OPTION
-def calibrate(targets: tuple[str, ...], budget: int, k: int, seed: int, library: Path | None, as_json: bool) -> None:
+def calibrate(targets: tuple[str, ...], budget: int, k: int, seed: int, library: Path | None, fidelity: str,
+              as_json: bool) -> None:
     """Calibrate powders to their measured angle of repose (e.g. my_powder=38.5) and merge them into the
-    user library (other materials are kept; a name already there is replaced); the user library is merged
-    over the shipped one wherever powders are looked up, and survives a reinstall."""
+    user libraries (other materials are kept; a name already there is replaced); a user library is merged
+    over the shipped one of its fidelity wherever powders are looked up, and survives a reinstall."""
     from powder_codesign.sim.calibrate import BUDGET, SHIPPED, calibrate_library
-    from powder_codesign.sim.library import calibration_settings
+    from powder_codesign.sim.library import calibration_settings, library_file
 
+    # high fidelity first: its stricter bed check chooses how a powder reaches its angle (friction or
+    # cohesion), and low fidelity's calibration follows its namesake there (calibrate_library's like); a
+    # fidelity that steps as high fidelity does shares its library, calibrated once
+    wanted = (Fidelity.HIGH, Fidelity.LOW) if fidelity == BOTH else (Fidelity.parse(fidelity),)
+    groups: dict[str, list[Fidelity]] = {}
+    for name in wanted:
+        groups.setdefault(library_file(name), []).append(name)
+    if library is not None and len(groups) > 1:
+        raise click.UsageError("--library names one file, of one stepping, and the fidelities step differently: "
+                               "give --fidelity low or --fidelity high with it")
     budget = BUDGET if budget is None else budget
     chosen = parse_targets(list(targets))
-    file = library if library is not None else user_path()
-    base = MaterialLibrary.read(file) if file.exists() else MaterialLibrary(path=file)
-    base.check(calibration_settings())
-    if file.exists() or library is not None:
-        writable_folder(file.parent, "--library")
+    plans = []
+    for names in groups.values():  # check every target file before the first calibration starts
+        file = library if library is not None else user_path(names[0])
+        base = (MaterialLibrary.read(file) if file.exists()
+                else MaterialLibrary(settings=calibration_settings(names[0]), path=file))
+        base.check(calibration_settings(names[0]))
+        if file.exists() or library is not None:
+            writable_folder(file.parent, "--library")
+        plans.append((names, file, base))
     notes = {name: f"user powder, measured AoR {aor:g}°" for name, aor in chosen.items() if name not in SHIPPED}
-    progress(f"calibrating {', '.join(chosen)} into {file} (budget {budget}, k {k}) …")
-    with progress_bar(len(chosen), "powder", "calibrate") as bar:
-        done = calibrate_library(chosen, base, file, k=k, budget=budget, seed=seed, notes=notes,
-                                 on_material=lambda m: bar.update(1))
-    rows = [r for r in library_rows(done) if r["name"] in chosen]
-    emit({"path": str(file), "materials": rows}, as_json, _table)
+    results = []
+    like = None
+    for names, file, base in plans:
+        own_low = names == [Fidelity.LOW]  # low fidelity at a stepping of its own
+        if own_low and like is None:
+            like = MaterialLibrary.load(fidelity=Fidelity.HIGH)
+        label = " and ".join(map(str, names))
+        progress(f"calibrating {', '.join(chosen)} at {label} fidelity's stepping into {file} (budget {budget}, "
+                 f"k {k}) …")
+        with progress_bar(len(chosen), "powder", f"calibrate ({label})") as bar:
+            done = calibrate_library(chosen, base, file, k=k, budget=budget, seed=seed, notes=notes,
+                                     on_material=lambda m: bar.update(1), like=like if own_low else None)
+        like = done if Fidelity.HIGH in names else like
+        results.append({"fidelities": [str(n) for n in names], "path": str(file),
+                        "materials": [r for r in library_rows(done) if r["name"] in chosen]})
+    emit({"libraries": results}, as_json, lambda r: "\n\n".join(
+        f"{' and '.join(x['fidelities'])} fidelity: {x['path']}\n{_table(x)}" for x in r["libraries"]))
 
 
 @materials.command("check")
@@ -177,13 +219,15 @@ def calibrate(targets: tuple[str, ...], budget: int, k: int, seed: int, library:
               help="AoR tests averaged per parameter set.")
 @click.option("--seed", type=SEED, default=20_000, show_default=True, help="First seed of the re-measurements.")
 @library_option()
+@fidelity_option(_FIDELITY_HELP)
 @JSON_OPTION
-def check(names: tuple[str, ...], repeats: int, seed: int, library: Path | None, as_json: bool) -> int:
-    """Re-measure every parameter set of the library's powders (all, or NAME...) with fresh seeds and print a
-    Markdown table; exit 1 if a set is more than 2° from its target."""
+def check(names: tuple[str, ...], repeats: int, seed: int, library: Path | None, fidelity: str,
+          as_json: bool) -> int:
+    """Re-measure every parameter set of the library's powders (all, or NAME...) with fresh seeds at its
+    stepping and print a Markdown table; exit 1 if a set is more than 2° from its target."""
     from powder_codesign.sim.calibrate import check_library
 
-    found = MaterialLibrary.load(library)
+    found = MaterialLibrary.load(library, fidelity)
     for name in names:
         found.material(name)
     chosen = list(names) or list(found)

@@ -96,7 +96,7 @@ def simulate(preset: str | None, depth: float | None, width: float | None, spike
     design = resolve_design(preset, depth, width, spikes)
     steps = parse_actions(actions)
     params, name = resolve_powder(material, parameter_set, friction, cohesion, wall_friction, library,
-                                  default=DEFAULT_MATERIAL)
+                                  default=DEFAULT_MATERIAL, fidelity=fidelity)
     writable_folder(out, "--out")
     progress(f"simulating {design.key} with {name or 'explicit parameters'}, {fidelity} fidelity, "
              f"{len(steps)} steps")
