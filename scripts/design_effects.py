@@ -33,6 +33,7 @@ import numpy as np
 
 from powder_codesign import ToolDesign
 from powder_codesign.sim import PowderSim, load_library
+from powder_codesign.sim.config import SimConfig
 from powder_codesign.sim.library import MaterialLibrary
 from powder_codesign.sim.loading import LOAD_MODELS, load_particles, overlap_stats, scoop, settle_settings
 from powder_codesign.sim.materials import DYNAMIC_RATIO
@@ -57,6 +58,12 @@ def variant_name(wall_friction: float | None, shake_mm: float, library: Path | N
     return ", ".join(parts) or "default"
 
 
+def rollout_config(library: MaterialLibrary, fidelity: str, iterations: int | None) -> SimConfig:
+    """*fidelity*'s settings at *library*'s stepping, with *iterations* Jacobi iterations if given."""
+    config = library.solver_config(fidelity)
+    return config if iterations is None else config.replace(iterations=iterations)
+
+
 def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, fidelity: str,
             fill: float = DEFAULT_FILL, wall_friction: float | None = None, shake_mm: float = MAX_SHAKE_MM,
             library: MaterialLibrary | None = None, iterations: int | None = None) -> dict:
@@ -69,8 +76,7 @@ def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, f
     if wall_friction is not None:
         params = replace(params, wall_friction_static=wall_friction,
                          wall_friction_dynamic=DYNAMIC_RATIO * wall_friction)
-    solver = {} if iterations is None else {"iterations": iterations}
-    config = replace(library.solver_config(fidelity), **solver)
+    config = rollout_config(library, fidelity, iterations)
     full = load_particles(design, model)
     n = max(1, round(fill * full))
     sim = PowderSim(design, config, seed=0)
@@ -137,8 +143,7 @@ def main(argv: list[str] | None = None) -> None:
     variant = variant_name(args.wall_friction, args.shake_mm, args.library, args.iterations)
     # the fidelity's library (the shipped one with the user's) unless a file is given
     library = load_library(args.library, args.fidelity)
-    stepping = replace(library.solver_config(args.fidelity),
-                       **({} if args.iterations is None else {"iterations": args.iterations})).stepping
+    stepping = rollout_config(library, args.fidelity, args.iterations).stepping
     path = args.out / "rows.jsonl"
     args.out.mkdir(parents=True, exist_ok=True)
     rows = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []

@@ -39,15 +39,12 @@ from powder_codesign.sim.materials import Material
 LIBRARY_FILES = {Fidelity.LOW: "materials-low.json", Fidelity.HIGH: "materials.json"}
 LIBRARY_VERSION = 1
 APP_NAME = "powder-codesign"
-#: Solver settings on which a calibrated angle of repose depends: a library is valid only at these.
-CALIBRATION_FIELDS = STEPPING_FIELDS
 
 
 def library_file(fidelity: str | Fidelity = Fidelity.LOW) -> str:
     """The file name of *fidelity*'s library: its own, or high fidelity's while it steps as that one does."""
     fidelity = Fidelity.parse(fidelity)
-    same = not _differences(fidelity.config, Fidelity.HIGH.config)
-    return LIBRARY_FILES[Fidelity.HIGH if same else fidelity]
+    return LIBRARY_FILES[Fidelity.HIGH if Fidelity.HIGH in _fidelities_at(fidelity.config) else fidelity]
 
 
 def shipped_path(fidelity: str | Fidelity = Fidelity.LOW) -> Path:
@@ -76,8 +73,13 @@ def calibration_settings(fidelity: str | Fidelity = Fidelity.LOW) -> SimConfig:
     return fidelity_config(fidelity)
 
 
+def _fidelities_at(config: SimConfig) -> tuple[Fidelity, ...]:
+    """The fidelities that step as *config* does."""
+    return tuple(f for f in Fidelity if not _differences(config, f.config))
+
+
 def _differences(a: SimConfig, b: SimConfig) -> list[str]:
-    return [f"{name} {getattr(a, name)!r} ≠ {getattr(b, name)!r}" for name in CALIBRATION_FIELDS
+    return [f"{name} {getattr(a, name)!r} ≠ {getattr(b, name)!r}" for name in STEPPING_FIELDS
             if not math.isclose(float(getattr(a, name)), float(getattr(b, name)), rel_tol=1e-9, abs_tol=0.0)]
 
 
@@ -218,13 +220,13 @@ class MaterialLibrary(Mapping[str, Material]):
     @property
     def fidelities(self) -> tuple[Fidelity, ...]:
         """The fidelities whose stepping these powders were calibrated at (none, one or both)."""
-        return tuple(f for f in Fidelity if not _differences(self.settings, f.config))
+        return _fidelities_at(self.settings)
 
     def check(self, config: SimConfig) -> None:
         """Refuse to run at solver settings *config* other than those the powders were calibrated at."""
         changed = _differences(self.settings, config)
         if changed:
-            running = next((f for f in Fidelity if not _differences(config, f.config)), None)
+            running = next(iter(_fidelities_at(config)), None)
             fix = (f"use the library calibrated at this stepping ({library_file(running)}) or recalibrate them "
                    f"('powder-codesign materials calibrate --fidelity {running}')" if running is not None
                    else "recalibrate them ('powder-codesign materials calibrate')")
