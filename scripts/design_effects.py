@@ -6,13 +6,14 @@ the dose after every step:
 
     python scripts/design_effects.py --out results/design-effects [--models capacity,bowl]
         [--sizes 0.7,1.1,1.5] [--sets 0,1,2] [--fill 0.9] [--fidelity low]
-        [--wall-friction 0.36] [--shake-mm 0] [--library FILE] [--iterations 6]
+        [--wall-friction 0.36] [--shake-mm 0] [--shake-time 0.1] [--library FILE] [--iterations 6]
 
-``--wall-friction`` (static, against the tool; dynamic 0.8 × static), ``--shake-mm`` (the retraction of
-every step; default 3), ``--library`` (powders calibrated at other solver settings, which the rollouts
-then use, e.g. without shock propagation) and ``--iterations`` (the solver's Jacobi iterations per substep,
-for the settled bed and the rollout alike: a converged deep bed) are the mechanism variants: each row
-records its variant, and the table compares like with like.
+``--wall-friction`` (static, against the tool; dynamic 0.8 × static), ``--shake-mm`` (the retraction of every step;
+default 3), ``--shake-time`` (the retraction's and the return's duration each, a bench parameter: default
+``MotionConfig``'s 0.05 s; the peak acceleration goes as 1/time²), ``--library`` (powders calibrated at other solver
+settings, which the rollouts then use, e.g. without shock propagation) and ``--iterations`` (the solver's Jacobi
+iterations per substep, for the settled bed and the rollout alike: a converged deep bed) are the mechanism variants:
+each row records its variant, and the table compares like with like.
 
 Results are appended to ``rows.jsonl`` after every rollout (one line per write, so runs of different
 variants may share a folder; a rerun skips rows already there) and summed up in ``table.md``: per model,
@@ -37,6 +38,7 @@ from powder_codesign.sim.config import SimConfig
 from powder_codesign.sim.library import MaterialLibrary
 from powder_codesign.sim.loading import LOAD_MODELS, load_particles, overlap_stats, scoop, settle_settings
 from powder_codesign.sim.materials import DYNAMIC_RATIO
+from powder_codesign.sim.motion import MotionConfig
 from powder_codesign.sim.rollout import DEFAULT_ACTIONS
 from powder_codesign.utils.io import atomic_write_text
 
@@ -49,11 +51,12 @@ OLD_STEPPING = "0.5 ms × 3 iterations"
 
 
 def variant_name(wall_friction: float | None, shake_mm: float, library: Path | None = None,
-                 iterations: int | None = None) -> str:
-    """The row's mechanism variant: ``default``, or what differs from it (``wall 0.36``, ``shake 0``, the
-    library file's name, ``6 iterations``)."""
+                 iterations: int | None = None, shake_time: float | None = None) -> str:
+    """The row's mechanism variant: ``default``, or what differs from it (``wall 0.36``, ``shake 0``,
+    ``shake time 0.1 s``, the library file's name, ``6 iterations``)."""
     parts = ([f"wall {wall_friction:g}"] if wall_friction is not None else []) + (
-        [f"shake {shake_mm:g}"] if shake_mm != MAX_SHAKE_MM else []) + ([library.stem] if library else []) + (
+        [f"shake {shake_mm:g}"] if shake_mm != MAX_SHAKE_MM else []) + (
+        [f"shake time {shake_time:g} s"] if shake_time is not None else []) + ([library.stem] if library else []) + (
         [f"{iterations} iterations"] if iterations is not None else [])
     return ", ".join(parts) or "default"
 
@@ -66,11 +69,13 @@ def rollout_config(library: MaterialLibrary, fidelity: str, iterations: int | No
 
 def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, fidelity: str,
             fill: float = DEFAULT_FILL, wall_friction: float | None = None, shake_mm: float = MAX_SHAKE_MM,
-            library: MaterialLibrary | None = None, iterations: int | None = None) -> dict:
-    """10 steps of 5° and *shake_mm* from a load of *fill* of *model*'s (with the parameter set's wall friction
-    replaced by *wall_friction* if given), *library*'s powder at its solver settings (default: the shipped
-    library; with *iterations*, that many Jacobi iterations per substep for the bed and the rollout): the
-    dose after each step, what left the tool and the settled bed's mean and max overlap (fractions of d)."""
+            library: MaterialLibrary | None = None, iterations: int | None = None,
+            shake_time: float | None = None) -> dict:
+    """10 steps of 5° and *shake_mm* (out and back in *shake_time* each, default ``MotionConfig``'s) from a load of
+    *fill* of *model*'s (with the parameter set's wall friction replaced by *wall_friction* if given), *library*'s
+    powder at its solver settings (default: the shipped library; with *iterations*, that many Jacobi iterations per
+    substep for the bed and the rollout): the dose after each step, what left the tool and the settled bed's mean
+    and max overlap (fractions of d)."""
     library = library or load_library(fidelity=fidelity)
     params = library[material].parameter_sets[parameter_set]
     if wall_friction is not None:
@@ -79,7 +84,8 @@ def run_one(design: ToolDesign, material: str, parameter_set: int, model: str, f
     config = rollout_config(library, fidelity, iterations)
     full = load_particles(design, model)
     n = max(1, round(fill * full))
-    sim = PowderSim(design, config, seed=0)
+    timing = MotionConfig() if shake_time is None else MotionConfig(retract_time=shake_time, return_time=shake_time)
+    sim = PowderSim(design, config, timing, seed=0)
     bed = scoop(design, params, n, settle_settings(config))[:n]
     overlap = overlap_stats(bed, config.radius_mm)
     sim.load(bed, params)
@@ -135,12 +141,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--wall-friction", type=float, default=None,
                         help="static friction against the tool for every set (default: each set's own)")
     parser.add_argument("--shake-mm", type=float, default=MAX_SHAKE_MM, help="the shake of every step (mm)")
+    parser.add_argument("--shake-time", type=float, default=None,
+                        help="the shake's retraction and return time, each (s; default MotionConfig's 0.05)")
     parser.add_argument("--library", type=Path, default=None,
                         help="a material library file (its powders at its solver settings; default: the shipped)")
     parser.add_argument("--iterations", type=int, default=None,
                         help="Jacobi iterations per substep for the beds and rollouts (default: the library's)")
     args = parser.parse_args(argv)
-    variant = variant_name(args.wall_friction, args.shake_mm, args.library, args.iterations)
+    variant = variant_name(args.wall_friction, args.shake_mm, args.library, args.iterations, args.shake_time)
     # the fidelity's library (the shipped one with the user's) unless a file is given
     library = load_library(args.library, args.fidelity)
     stepping = rollout_config(library, args.fidelity, args.iterations).stepping
@@ -161,7 +169,8 @@ def main(argv: list[str] | None = None) -> None:
                         row = {"variant": variant, "model": model, "fill": args.fill, "size": size, "ring": ring,
                                "material": material, "parameter_set": k, "fidelity": args.fidelity,
                                **run_one(design, material, k, model, args.fidelity, args.fill,
-                                           args.wall_friction, args.shake_mm, library, args.iterations)}
+                                           args.wall_friction, args.shake_mm, library, args.iterations,
+                                           args.shake_time)}
                         rows.append(row)
                         with path.open("a") as f:
                             f.write(json.dumps(row) + "\n")

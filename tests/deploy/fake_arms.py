@@ -5,7 +5,9 @@ No arm is reachable from a test machine, so the tests replace the library's robo
 these, which have the same method names and arguments (``test_the_fakes_have_the_libraries_methods`` checks
 the names against the installed libraries) and record every call. Everything else the drivers use
 (``CartesianPose``, ``ControllerMode``, ``RealtimeConfig``) is the real library's. The fakes track perfectly:
-the measured pose is the last commanded one, plus ``offset_m`` (a tracking error).
+the measured pose is the last commanded one, plus ``offset_m`` (a tracking error); a Franka fake with
+``lag_s`` > 0 follows the commanded position as a first-order lag of that time constant, one 1 ms cycle per
+state read (an arm whose controller smooths a shake).
 """
 
 from __future__ import annotations
@@ -78,10 +80,12 @@ class FakeFrankaRobot:
     instances: ClassVar[list[FakeFrankaRobot]] = []
     start_pose = LEVEL
     offset_m = (0.0, 0.0, 0.0)
+    lag_s = 0.0
 
     def __init__(self, robot_ip_address: str, realtime_config=None) -> None:
         self.host, self.realtime_config = robot_ip_address, realtime_config
         self.commanded = type(self).start_pose.copy()
+        self.position = self.commanded[:3, 3].copy()
         self.ee: list[float] | None = None
         self.written: list[tuple[list[float], bool]] = []
         self.controls: list[str] = []
@@ -92,8 +96,10 @@ class FakeFrankaRobot:
         type(self).instances.append(self)
 
     def read_once(self):
+        blend = 1.0 if self.lag_s == 0 else 0.001 / (self.lag_s + 0.001)
+        self.position += blend * (self.commanded[:3, 3] - self.position)
         measured = self.commanded.copy()
-        measured[:3, 3] += self.offset_m
+        measured[:3, 3] = self.position + self.offset_m
         return SimpleNamespace(O_T_EE=poses.pose_to_column_major(measured),
                                O_T_EE_c=poses.pose_to_column_major(self.commanded),
                                current_errors=FakeErrors(self.errors))

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import contextlib
-import math
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import click
 
+from powder_codesign.cli.arm import arm_options, open_real_arm, robot_spec
 from powder_codesign.cli.common import (
     JSON_OPTION,
     SEED,
@@ -85,24 +85,14 @@ def _step_line(r: dict[str, Any]) -> str:
               help=f"Serial balance: baud rate (default {SartoriusConfig.baudrate}).")
 @click.option("--parity", type=click.Choice(PARITIES), default=None,
               help=f"Serial balance: parity (default {SartoriusConfig.parity}).")
-@click.option("--robot", "robot_spec", default="sim", show_default=True, metavar="sim|franka:HOST|ur:HOST",
+@click.option("--robot", "robot_text", default="sim", show_default=True, metavar="sim|franka:HOST|ur:HOST",
               help="'sim': the simulated digital twin; 'franka:HOST': a Franka Research 3 at its FCI address "
                    "(pip install 'powder-codesign[franka]'); 'ur:HOST': a Universal Robots arm (pip install "
                    "'powder-codesign[ur]'). A real arm needs a real balance (--balance serial:PORT).")
 @click.option("--dry-run", is_flag=True,
               help="Real arm: connect, read its state and print the trajectories of the largest commands the policy "
                    "can send; nothing moves and no balance is used.")
-@click.option("--speed-factor", type=Bounded(0, 1, low_open=True), default=None,
-              help="Real arm: every primitive's durations are divided by this (default 1: the twin's timing); use "
-                   "e.g. 0.1 for the first runs.")
-@click.option("--tcp-mm", default=None, metavar="X,Y,Z",
-              help="Real arm: the tool tip in the nominal end-effector frame (Franka) or the flange frame (UR), mm "
-                   "(default: the frame configured on the robot, which must then be the tip).")
-@click.option("--tool-axis", type=click.Choice(["x", "y", "z", "-x", "-y", "-z"]), default=None,
-              help="Real arm: the tool's axis (handle to tip) in the TCP frame (default z).")
-@click.option("--arm-limits", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
-              help="Real arm: a YAML/JSON file of MotionLimits fields replacing the arm's default speed, "
-                   "acceleration and jerk limits.")
+@arm_options
 @click.option("--target-mg", type=Bounded(0, low_open=True), default=DEFAULT_TARGET_MG,
               help=f"Target dose in mg (default {DEFAULT_TARGET_MG:g}).")
 @click.option("--steps", type=count(checks.MAX_STEPS), default=None,
@@ -122,7 +112,7 @@ def _step_line(r: dict[str, Any]) -> str:
 @click.option("--log", "log_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Step log written as it goes: JSON Lines, or CSV for a .csv name.")
 @JSON_OPTION
-def deploy_command(policy_file, balance_spec, baud, parity, robot_spec, dry_run, speed_factor, tcp_mm, tool_axis,
+def deploy_command(policy_file, balance_spec, baud, parity, robot_text, dry_run, speed_factor, tcp_mm, tool_axis,
                    arm_limits, target_mg, steps, preset, depth, width, spikes, material, parameter_set, friction,
                    cohesion, wall_friction, library, load_mg, fidelity, seed, stable_timeout, tolerance_mg, log_file,
                    as_json) -> int:
@@ -133,11 +123,11 @@ def deploy_command(policy_file, balance_spec, baud, parity, robot_spec, dry_run,
     from powder_codesign.deploy.onnx_policy import OnnxPolicy
 
     port = _balance_spec(balance_spec)
-    arm, host = _robot_spec(robot_spec)
-    arm_options = {"--dry-run": dry_run or None, "--speed-factor": speed_factor, "--tcp-mm": tcp_mm,
-                   "--tool-axis": tool_axis, "--arm-limits": arm_limits}
-    if arm == "sim" and any(v is not None for v in arm_options.values()):
-        given = ", ".join(k for k, v in arm_options.items() if v is not None)
+    arm, host = robot_spec(robot_text)
+    arm_flags = {"--dry-run": dry_run or None, "--speed-factor": speed_factor, "--tcp-mm": tcp_mm,
+                 "--tool-axis": tool_axis, "--arm-limits": arm_limits}
+    if arm == "sim" and any(v is not None for v in arm_flags.values()):
+        given = ", ".join(k for k, v in arm_flags.items() if v is not None)
         raise click.UsageError(f"{given}: only for a real arm (--robot franka:HOST or ur:HOST)")
     if arm != "sim" and port is None and not dry_run:
         raise click.UsageError("a real arm needs a real balance (--balance serial:PORT); the simulated balance "
@@ -174,7 +164,7 @@ def deploy_command(policy_file, balance_spec, baud, parity, robot_spec, dry_run,
     if arm != "sim":
         return _deploy_arm(arm, host, policy, design, load, steps, config, target_mg, stable_timeout, tolerance_mg,
                            log_file, as_json, dry_run=dry_run, speed_factor=speed_factor or 1.0, tcp_mm=tcp_mm,
-                           tool_axis=tool_axis or "z", arm_limits=arm_limits, policy_file=policy_file)
+                           tool_axis=tool_axis, arm_limits=arm_limits, policy_file=policy_file)
     with contextlib.ExitStack() as stack:
         if config is not None:  # open a real balance first: a wrong port is a bad argument
             try:
@@ -239,43 +229,15 @@ def _final_line(s: dict[str, Any]) -> str:
             f"error {s['error_mg']:.2f} mg ({s['end_reason']})" + (f"; log {s['log']}" if s["log"] else ""))
 
 
-def _robot_spec(text: str) -> tuple[str, str | None]:
-    """``("sim", None)`` or a real arm's kind and host, from ``--robot``."""
-    from powder_codesign.deploy.arms import parse_robot
-
-    try:
-        return parse_robot(text)
-    except ValueError as exc:
-        raise click.BadParameter(str(exc), param_hint="--robot") from None
-
-
-def _tcp(text: str | None) -> tuple[float, float, float] | None:
-    if text is None:
-        return None
-    try:
-        values = tuple(float(v) for v in text.replace(",", " ").split())
-    except ValueError:
-        values = ()
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise click.BadParameter(f"{text!r} must be three numbers X,Y,Z in mm (e.g. 0,0,120)", param_hint="--tcp-mm")
-    return values  # type: ignore[return-value]
-
-
 def _deploy_arm(arm: str, host: str, policy, design, load, steps: int, config, target_mg: float,
                 stable_timeout: float, tolerance_mg: float | None, log_file: Path | None, as_json: bool, *,
-                dry_run: bool, speed_factor: float, tcp_mm: str | None, tool_axis: str, arm_limits: Path | None,
+                dry_run: bool, speed_factor: float, tcp_mm: str | None, tool_axis: str | None, arm_limits: Path | None,
                 policy_file: Path) -> int:
     """``deploy`` with a real arm: a dry run (connect, read, plan) or the dose on a real balance."""
-    from powder_codesign.deploy.arms import dry_run_plans, format_dry_run, open_arm, read_limits
-    from powder_codesign.deploy.robot import RobotError
+    from powder_codesign.deploy.arms import dry_run_plans, format_dry_run
     from powder_codesign.deploy.sartorius import SartoriusBalance
     from powder_codesign.sim.loading import load_settings
 
-    tcp = _tcp(tcp_mm)
-    try:
-        limits = read_limits(arm_limits) if arm_limits is not None else None
-    except ValueError as exc:
-        raise click.BadParameter(str(exc), param_hint="--arm-limits") from None
     tool_load_mg = load.particle_range(design)[1] * load_settings().particle_mass_mg  # the most a full tool holds
     with contextlib.ExitStack() as stack:
         if config is not None and not dry_run:  # open the balance first: a wrong port is a bad argument
@@ -283,11 +245,8 @@ def _deploy_arm(arm: str, host: str, policy, design, load, steps: int, config, t
                 balance = stack.enter_context(SartoriusBalance(config))
             except BalanceError as exc:
                 raise click.UsageError(str(exc)) from None
-        try:
-            robot = stack.enter_context(open_arm(arm, host, limits=limits, tcp_mm=tcp, tool_axis=tool_axis,
-                                                 speed_factor=speed_factor, dry_run=dry_run))
-        except (RobotError, ValueError) as exc:
-            raise click.UsageError(str(exc)) from None
+        robot = stack.enter_context(open_real_arm(arm, host, speed_factor=speed_factor, tcp=tcp_mm,
+                                                  tool_axis=tool_axis, arm_limits=arm_limits, dry_run=dry_run))
         if dry_run:
             scaling = policy.sidecar.scaling
             report = dry_run_plans(robot, scaling.max_incline_deg, scaling.max_shake_mm)

@@ -32,6 +32,9 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "report": ("report", "report_command", "Write a run's self-contained HTML report, figures and tables."),
     "search": ("search", "search_command",
               "BOHB co-design search (SMAC3, Hyperband, n seeds per trial); progress on stderr."),
+    "shake-test": ("shake_test", "shake_test_command",
+                   "Measure the shake a real arm executes: peak acceleration and Γ from its own pose readings, "
+                   "against the twin's."),
     "simulate": ("simulate", "simulate",
                 "Run the powder simulator through scripted actions; write the mass curve and an animation."),
     "train": ("train", "train_command",

@@ -5,7 +5,9 @@ centre point's measured pose) and ``_stream`` (execute a :class:`~powder_codesig
 returning when the arm has finished it). Everything else is here: the ``Robot`` base checks every command
 against ``RobotLimits`` and the arm's ``MotionLimits`` before anything moves; the plan is the twin's schedule
 sampled at the arm's control period; after each primitive the measured pose is read back and reported, and a
-pose that missed the plan by more than the tracking tolerance stops the dose with a ``RobotError``.
+pose that missed the plan by more than the tracking tolerance stops the dose with a ``RobotError``. A driver
+that also records the measured pose at every control cycle (``_record``) gets each shake's executed peaks
+reported beside the commanded ones (:mod:`~powder_codesign.deploy.executed`).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from powder_codesign.deploy import poses
+from powder_codesign.deploy.executed import ExecutedShake, executed_shake
 from powder_codesign.deploy.robot import Robot, RobotError, RobotLimits
 from powder_codesign.deploy.trajectory import CartesianPlan, incline_plan, shake_plan, whole_periods
 from powder_codesign.sim.motion import MotionConfig
@@ -45,7 +48,8 @@ def import_driver(module: str, extra: str) -> ModuleType:
 
 @dataclass(frozen=True)
 class PrimitiveReport:
-    """What one primitive commanded and where the arm ended up (the measured pose, read after the motion)."""
+    """What one primitive commanded and where the arm ended up (the measured pose, read after the motion);
+    for a shake whose driver recorded the measured poses during the motion, what the arm executed."""
 
     command: str
     value: float
@@ -56,9 +60,10 @@ class PrimitiveReport:
     position_error_mm: float
     orientation_error_deg: float
     measured_pitch_deg: float
+    executed: ExecutedShake | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return asdict(self) | {"executed": self.executed.to_dict() if self.executed else None}
 
 
 class ArmRobot(Robot):
@@ -106,6 +111,7 @@ class ArmRobot(Robot):
         #: The report of the last primitive (None before the first).
         self.last_report: PrimitiveReport | None = None
         self._pose = np.eye(4)
+        self._trace: list[tuple[float, np.ndarray]] = []
 
     def _start(self) -> None:
         """Read the first pose (call at the end of the driver's constructor, once connected)."""
@@ -172,6 +178,7 @@ class ArmRobot(Robot):
         if self.dry_run:
             raise RobotError(f"{self.name}: dry run: the {plan.command} of {plan.value:g} was planned but not "
                              "commanded")
+        self._trace = []
         self._stream(plan)
         self._pose = self._read_pose()
         distance, angle = poses.pose_error(plan.end, self._pose)
@@ -179,13 +186,35 @@ class ArmRobot(Robot):
             plan.command, plan.value, plan.duration_s, len(plan.times),
             tuple(round(1000.0 * float(v), 4) for v in plan.end[:3, 3]),  # type: ignore[arg-type]
             tuple(round(1000.0 * float(v), 4) for v in self._pose[:3, 3]),  # type: ignore[arg-type]
-            distance, angle, self.pitch_deg)
+            distance, angle, self.pitch_deg, self._executed(plan))
         if distance > self.tracking_tolerance_mm or angle > self.tracking_tolerance_deg:
             raise RobotError(f"{self.name}: after the {plan.command} of {plan.value:g} the tool is {distance:.3g} mm "
                              f"and {angle:.3g}° from the planned pose (tolerance {self.tracking_tolerance_mm:g} mm, "
                              f"{self.tracking_tolerance_deg:g}°); stopped: check for a collision or a stop")
 
+    def _executed(self, plan: CartesianPlan) -> ExecutedShake | None:
+        """The executed peaks of a shake from the poses the driver recorded (None for an incline, or where the
+        driver recorded too few)."""
+        if plan.command != "shake" or len(self._trace) < 2:
+            return None
+        times = np.array([t for t, _ in self._trace])
+        measured = np.array([pose[:3, 3] for _, pose in self._trace])
+        commanded_times = np.concatenate([[0.0], plan.times])
+        commanded = np.concatenate([plan.start[None, :3, 3], plan.poses[:, :3, 3]])
+        peaks = plan.peaks()
+        try:
+            return executed_shake(times - times[0], measured, commanded_times, commanded,
+                                  plan.start[:3, :3] @ self.tool_axis, self.period_s, peaks.speed_m_s,
+                                  peaks.acceleration_m_s2)
+        except ValueError:  # too short a record to filter: reported as not measured
+            return None
+
     # ------------------------------------------------------------------ driver
+
+    def _record(self, elapsed_s: float, pose: np.ndarray) -> None:
+        """Record the measured pose (4 × 4, base frame) *elapsed_s* after the primitive's stream started; a
+        driver calls it at every control cycle of ``_stream``, from the first (at 0 s, the start)."""
+        self._trace.append((float(elapsed_s), np.asarray(pose, dtype=float)))
 
     def _plan_start(self) -> np.ndarray:
         """The pose a primitive's plan starts from (default: the measured pose)."""
