@@ -141,3 +141,22 @@ def test_maximal_actions_reach_the_default_dose_of_every_in_distribution_powder(
         dispensed[name] = info["dispensed_mg"]
     assert min(dispensed.values()) >= 15.0, dispensed
     assert dispensed["sand"] > dispensed["semolina"], dispensed
+
+
+def test_the_twins_shake_time_is_a_task_parameter():
+    """``shake_time_s`` (a bench parameter, SPEC §2.2's design effects): the shake's peak acceleration is
+    2π d / T², 7.54 m/s² for 3 mm at the default 0.05 s and a quarter of it at 0.1 s; too short a time for the
+    arm's limits is refused naming the field; an old record without the field reads as the default."""
+    peaks = []
+    for shake_time in (0.05, 0.1):
+        task = TaskConfig(materials=("salt",), shake_time_s=shake_time, **SMALL)
+        env = gym.make("PowderWeighing-v0", task=task)
+        env.reset(seed=0)
+        env.step(np.array([1.0, 1.0], dtype=np.float32))
+        peaks.append(env.unwrapped.sim.peaks.acceleration_m_s2)
+    assert peaks[0] == pytest.approx(2 * np.pi * 0.003 / 0.05**2, rel=0.01)
+    assert peaks[1] == pytest.approx(peaks[0] / 4, rel=0.01)
+    with pytest.raises(ValueError, match=r"shake_time_s: 0.02 s is too short for a 3 mm shake.*9 m/s²"):
+        TaskConfig(shake_time_s=0.02)
+    old = {k: v for k, v in TaskConfig().to_dict().items() if k != "shake_time_s"}
+    assert TaskConfig.from_dict(old) == TaskConfig() and TaskConfig(shake_time_s=0.1).to_dict()["shake_time_s"] == 0.1

@@ -9,6 +9,7 @@ from powder_codesign import ToolDesign
 from powder_codesign.sim import ParticleParams, PowderSim, fidelity_config, loading
 from powder_codesign.sim.loading import settle_settings, settled_bed
 from powder_codesign.sim.materials import load_library
+from powder_codesign.sim.motion import MotionConfig
 from tests.conftest import fresh_bed_cache
 
 FREE = ParticleParams(friction_static=0.1, friction_dynamic=0.08, wall_friction_static=0.1,
@@ -42,12 +43,14 @@ def loaded_sim(design: ToolDesign | str = "standard", params: ParticleParams = F
 MAX_STEP = (5.0, 3.0)
 
 
-def scooped_sim(design: ToolDesign, params: ParticleParams, fidelity: str, fill: float = 0.9, seed: int = 0
-                ) -> PowderSim:
+def scooped_sim(design: ToolDesign, params: ParticleParams, fidelity: str, fill: float = 0.9, seed: int = 0,
+                shake_time: float | None = None) -> PowderSim:
     """A simulator whose *design* is loaded as the task loads it: the lowest *fill* of its brim-full
     (capacity) bed, counted at the load's settings and settled at them with *fidelity*'s stepping, bed
-    *seed*. *params*: the fidelity's (:func:`powder`)."""
-    return loading.scooped_sim(design, params, fidelity_config(fidelity), fill, seed)
+    *seed*; its shake out and back in *shake_time* each (default ``MotionConfig``'s). *params*: the
+    fidelity's (:func:`powder`)."""
+    timing = None if shake_time is None else MotionConfig(retract_time=shake_time, return_time=shake_time)
+    return loading.scooped_sim(design, params, fidelity_config(fidelity), fill, seed, timing)
 
 
 def run_actions(sim: PowderSim, actions: list[tuple[float, float]]) -> list:

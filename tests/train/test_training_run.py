@@ -92,3 +92,24 @@ def test_entropy_settings_reach_the_sac_model(tmp_path):
     learnt = TrainingRun(tmp_path, "standard", env_kwargs=SMALL,
                          settings=LearnerSettings(net_arch=(16, 16), target_entropy=-6.0))
     assert learnt._new_model(learnt.make_env()).target_entropy == -6.0
+
+
+def test_a_checkpoint_from_before_a_task_field_resumes_and_another_task_is_refused(tmp_path):
+    """A task field added since a checkpoint was written (``shake_time_s``) takes its default when that run
+    resumes; a resume on another task names the field that differs."""
+    import json
+
+    from powder_codesign.env.task import TaskConfig
+
+    task = TaskConfig(load_mg=(6.0, 8.0), target_mg=2.0, materials=("salt",))
+    run = TrainingRun(tmp_path, "standard", seed=0, task=task, settings=TINY_NET)
+    run.train(1, progress=False)
+    manifest = run.folder / checkpoint.MANIFEST
+    data = json.loads(manifest.read_text())
+    del data["state"]["task"]["shake_time_s"]  # as written before the field existed
+    manifest.write_text(json.dumps(data))
+    assert TrainingRun(tmp_path, "standard", seed=0, task=task, settings=TINY_NET).train(2, progress=False)[
+        "episodes"] == 2
+    slower = TaskConfig(load_mg=(6.0, 8.0), target_mg=2.0, materials=("salt",), shake_time_s=0.1)
+    with pytest.raises(ValueError, match=r"task: shake_time_s 0.05 -> 0.1 differ"):
+        TrainingRun(tmp_path, "standard", seed=0, task=slower, settings=TINY_NET).train(3, progress=False)

@@ -47,10 +47,12 @@ from powder_codesign.utils.io import atomic_write_json, atomic_write_text, writa
 
 
 def task_from_options(materials: str | None, target_mg: float | None, load_mg: str | None,
-                      base: TaskConfig | None = None) -> TaskConfig:
-    """The task the ``--materials``, ``--target-mg`` and ``--load-mg`` options describe (the rest: *base*'s, or
-    the defaults)."""
+                      base: TaskConfig | None = None, shake_time: float | None = None) -> TaskConfig:
+    """The task the ``--materials``, ``--target-mg``, ``--load-mg`` and ``--shake-time`` options describe (the
+    rest: *base*'s, or the defaults)."""
     fields: dict[str, Any] = {}
+    if shake_time is not None:
+        fields["shake_time_s"] = shake_time
     if target_mg is not None:
         fields["target_mg"] = target_mg
     if materials is not None:
@@ -73,6 +75,9 @@ ENV_OPTIONS = [
     click.option("--load-mg", default=None, metavar="LOW,HIGH",
                  help="Initial load of the standard tool in mg, scaled with capacity (default: a fill of "
                       f"{DEFAULT_FILL[0]:.0%}–{DEFAULT_FILL[1]:.0%} of the tool's measured capacity)."),
+    click.option("--shake-time", type=Bounded(0, low_open=True), default=None, metavar="SECONDS",
+                 help="The twin's shake: retraction and return time, each (default 0.05 s, Γ 0.77 for 3 mm); a "
+                      "bench parameter, measured with 'powder-codesign shake-test'."),
 ]
 
 
@@ -149,14 +154,15 @@ def env_options(func):
 @env_options
 @JSON_OPTION
 def train_command(preset, depth, width, spikes, seed, episodes, out, fidelity, warm_start, warm_start_buffer,
-                  checkpoint_every, learner_name, config, learner, materials, target_mg, load_mg, as_json) -> None:
+                  checkpoint_every, learner_name, config, learner, materials, target_mg, load_mg, shake_time,
+                  as_json) -> None:
     """Train (or resume) a policy (SAC, TQC, CrossQ or DroQ) for one design and seed; progress on stderr.
 
     The learner is droq-g09 unless told (--learner-name sac: the paper's SAC; --learner-config FILE)."""
     if warm_start_buffer and warm_start is None:
         raise click.UsageError("--warm-start-buffer needs --warm-start DIR")
     design = resolve_design(preset, depth, width, spikes)
-    task = task_from_options(materials, target_mg, load_mg)
+    task = task_from_options(materials, target_mg, load_mg, shake_time=shake_time)
     settings = learner_settings(learner, config, learner_name)
     run = TrainingRun(out, design, seed, fidelity=fidelity, task=task, settings=settings,
                       checkpoint_every=checkpoint_every)
@@ -238,7 +244,7 @@ def baseline_gains(text: str, design: ToolDesign) -> tuple[ScriptedController, B
 @env_options
 @JSON_OPTION
 def evaluate_command(run_folder, baseline, gains, preset, depth, width, spikes, fidelity, episodes_per_material,
-                     seed, out, materials, target_mg, load_mg, as_json) -> None:
+                     seed, out, materials, target_mg, load_mg, shake_time, as_json) -> None:
     """Evaluate a trained policy (or the scripted baseline): the error per material and L.
 
     The final error per material (mean and standard deviation) and the score L, their mean. With --run the
@@ -262,7 +268,7 @@ def evaluate_command(run_folder, baseline, gains, preset, depth, width, spikes, 
         label, extra = "baseline", {"gains": controller.gains}
         if tuning is not None:
             label, base_task = f"baseline tuned in {gains}", TaskConfig.from_dict(tuning.task)
-    task = task_from_options(materials, target_mg, load_mg, base=base_task)
+    task = task_from_options(materials, target_mg, load_mg, base=base_task, shake_time=shake_time)
     if out is not None:
         writable_folder(out, "--out")
     progress(f"evaluating {label} on {design.key} ({fidelity} fidelity)")
@@ -297,14 +303,14 @@ def evaluate_command(run_folder, baseline, gains, preset, depth, width, spikes, 
 @env_options
 @JSON_OPTION
 def tune_baseline_command(preset, depth, width, spikes, candidates, episodes_per_material, seed, out, fidelity,
-                          materials, target_mg, load_mg, as_json) -> None:
+                          materials, target_mg, load_mg, shake_time, as_json) -> None:
     """Tune the scripted baseline's gains for one design by a small search; the best gains and L.
 
     Every candidate is scored on the same episodes; a file already there with the same settings is resumed
     (and extended to more --candidates). Evaluate the tuned controller on held-out episodes with
     'evaluate --baseline --gains FILE'."""
     design = resolve_design(preset, depth, width, spikes)
-    task = task_from_options(materials, target_mg, load_mg)
+    task = task_from_options(materials, target_mg, load_mg, shake_time=shake_time)
     path = writable_folder(out, "--out") / f"{design.key}.json"
     if path.exists():
         progress(f"resuming {path}")

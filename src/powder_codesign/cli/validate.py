@@ -93,7 +93,7 @@ def _human(s: dict[str, Any]) -> str:
 @env_options
 @JSON_OPTION
 def validate_command(table_file, controller, gains_folder, runs_root, designs, episodes_per_material, fidelity,
-                     seed, out, materials, target_mg, load_mg, as_json) -> None:
+                     seed, out, materials, target_mg, load_mg, shake_time, as_json) -> None:
     """The twin against real-bench measurements: Spearman, Kendall and the error gap per powder and overall.
 
     Runs the chosen controller on the table's designs and powders (E episodes each, high fidelity by default)
@@ -110,7 +110,7 @@ def validate_command(table_file, controller, gains_folder, runs_root, designs, e
     extra = {TUNED: {"folder": gains_folder, "name": "--gains"}, POLICIES: {"root": runs_root, "name": "--runs"}}
     choices = CONTROLLERS[controller](table, **extra.get(controller, {}))
     bench_task = TaskConfig(target_mg=table.target_mg or DEFAULT_TARGET_MG)
-    task = task_from_options(None, target_mg, load_mg, base=bench_task)
+    task = task_from_options(None, target_mg, load_mg, base=bench_task, shake_time=shake_time)
     writable_folder(out, "--out")
     label = controller + {TUNED: f" ({gains_folder})", POLICIES: f" ({runs_root})"}.get(controller, "")
     progress(f"validating {label} on {_count(len(table.designs), 'design')} × "

@@ -13,6 +13,7 @@ from powder_codesign.morphology import ToolDesign
 from powder_codesign.sim.config import SimConfig
 from powder_codesign.sim.loading import DEFAULT_FILL, load_range, middle_load
 from powder_codesign.sim.materials import IN_DISTRIBUTION_AOR, IN_DISTRIBUTION_NAMES
+from powder_codesign.sim.motion import MotionConfig, MotionLimitError
 from powder_codesign.utils import checks
 from powder_codesign.utils.config import from_mapping
 
@@ -58,6 +59,11 @@ class TaskConfig:
         said 3°): with 3° the pitch reaches only 30° in 10 steps, where semolina has barely started to flow
         (4–8 mg after 10 maximal steps, measured); 5° in 0.2 s is within the arm's limits.
     :param max_shake_mm: retraction at shake action +1 (mm); action −1 is no shake.
+    :param shake_time_s: the twin's shake: its retraction and its return each take this long (s), so a shake
+        of d peaks at 2π d / T² (0.05 s: 7.5 m/s² for 3 mm, Γ 0.77, the FR3-feasible profile ``deploy``
+        commands). A bench parameter: a real arm may execute a weaker shake than it is commanded, and the
+        design effects hinge on the Γ the powder feels (docs/sim.md, "The design effects"); measure a
+        bench's with ``powder-codesign shake-test``, which prints the shake time that gives the twin its Γ.
     """
 
     target_mg: float | tuple[float, float] = DEFAULT_TARGET_MG
@@ -67,6 +73,7 @@ class TaskConfig:
     steps: int = 10
     max_incline_deg: float = 5.0
     max_shake_mm: float = 3.0
+    shake_time_s: float = MotionConfig.retract_time
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "target_mg", _range(self.target_mg, "target_mg", *TARGET_MG_BOUNDS))
@@ -85,10 +92,19 @@ class TaskConfig:
         checks.unique(self.materials, "materials", "material")
         if isinstance(self.steps, bool) or not (isinstance(self.steps, int) and self.steps >= 1):
             raise InputError(f"steps: {self.steps!r} must be an integer ≥ 1")
-        for name in ("max_incline_deg", "max_shake_mm"):
+        for name in ("max_incline_deg", "max_shake_mm", "shake_time_s"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < float("inf"):
                 raise InputError(f"{name}: {value!r} must be a positive finite number")
+        try:
+            self.motion().check_shake(self.max_shake_mm)
+        except MotionLimitError as exc:
+            raise InputError(f"shake_time_s: {self.shake_time_s!r} s is too short for a {self.max_shake_mm:g} mm "
+                             f"shake within the arm's limits: {exc}") from None
+
+    def motion(self) -> MotionConfig:
+        """The twin's primitive timing for this task: ``MotionConfig``'s, with the shake's *shake_time_s*."""
+        return MotionConfig(retract_time=self.shake_time_s, return_time=self.shake_time_s)
 
     def particle_range(self, design: ToolDesign, config: SimConfig | None = None) -> tuple[int, int]:
         """The (fewest, most) particles of *design*'s initial load (:func:`initial_load`; every load is

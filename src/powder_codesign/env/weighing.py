@@ -168,7 +168,7 @@ class PowderWeighingEnv(gym.Env):
             n = min(n, len(bed))
         if not 1 <= n <= len(bed):
             raise InputError(f"n_particles: {n} must be in [1, {len(bed)}]")
-        self.sim = PowderSim(self.design, self.config, seed=int(rng.integers(2**31)))
+        self.sim = PowderSim(self.design, self.config, self.task.motion(), seed=int(rng.integers(2**31)))
         self.sim.load(bed[:n], material.parameter_sets[index])
         self.material, self.parameter_set = material, index
         self.steps_done = 0

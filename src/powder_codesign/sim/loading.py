@@ -196,13 +196,14 @@ def scoop(design: ToolDesign, params: ParticleParams, most: int, config: SimConf
     return bed[np.argsort(bed[:, 2], kind="stable")]
 
 
-def scooped_sim(design: ToolDesign, params: ParticleParams, config: SimConfig, fill: float = 0.9, seed: int = 0):
-    """A :class:`~powder_codesign.sim.simulator.PowderSim` at *config* whose *design* is loaded as the task
-    loads it: the lowest *fill* of its brim-full (capacity) bed, counted at the load's settings and settled
-    at them with *config*'s stepping, bed *seed*."""
+def scooped_sim(design: ToolDesign, params: ParticleParams, config: SimConfig, fill: float = 0.9, seed: int = 0,
+                motion_config=None):
+    """A :class:`~powder_codesign.sim.simulator.PowderSim` at *config* (and *motion_config*, default
+    ``MotionConfig()``) whose *design* is loaded as the task loads it: the lowest *fill* of its brim-full
+    (capacity) bed, counted at the load's settings and settled at them with *config*'s stepping, bed *seed*."""
     from powder_codesign.sim.simulator import PowderSim
 
     full = brim_full_particles(design, load_settings())
-    sim = PowderSim(design, config, seed=0)
+    sim = PowderSim(design, config, motion_config, seed=0)
     sim.load(scoop(design, params, full, settle_settings(config), seed=seed)[:round(fill * full)], params)
     return sim

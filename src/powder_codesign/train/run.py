@@ -331,6 +331,8 @@ class TrainingRun:
                              f"{self.folder} was trained in; resume with the same fidelity or train into another "
                              f"folder")
         task = state.get("task")
+        if task is not None:  # a field added since the checkpoint was written takes its default
+            task = TaskConfig.from_dict(task).to_dict()
         if task is not None and task != self.task.to_dict():
             wanted = self.task.to_dict()
             changed = sorted(k for k, v in wanted.items() if task.get(k) != v)
