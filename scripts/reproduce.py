@@ -95,12 +95,17 @@ def seed_list(text: str) -> list[int]:
     return [int(s) for s in text.split(",")]
 
 
-def fine_tune(key: str, root: str, base: str, episodes: int, seed: int) -> tuple[str, int, float, int]:
+def fine_tune(key: str, root: str, base: str, episodes: int, seed: int, shake_time: float | None = None
+              ) -> tuple[str, int, float, int]:
     """Train design *key* with learner *seed* for *episodes* episodes from the base policy (or resume to
-    that); returns the key, the seed, the seconds it took and the run's episodes."""
+    that), on the default task or with the twin's shake out and back in *shake_time* each; returns the key,
+    the seed, the seconds it took and the run's episodes."""
+    from powder_codesign.env.task import TaskConfig
+
     started = time.monotonic()
     donor = base_run(base)
-    run = TrainingRun(root, ToolDesign.from_key(key), seed=seed, settings=donor.settings)
+    task = TaskConfig() if shake_time is None else TaskConfig(shake_time_s=shake_time)
+    run = TrainingRun(root, ToolDesign.from_key(key), seed=seed, settings=donor.settings, task=task)
     state = run.train(episodes, warm_start=donor, progress=False, warm_start_buffer=True)
     return key, seed, time.monotonic() - started, int(state["episodes"])
 
@@ -116,7 +121,7 @@ def table1(args: argparse.Namespace) -> None:
           file=sys.stderr, flush=True)
     seconds: dict[str, float] = {}
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as pool:
-        jobs = [pool.submit(fine_tune, key, str(runs), args.base, args.episodes, seed)
+        jobs = [pool.submit(fine_tune, key, str(runs), args.base, args.episodes, seed, args.shake_time)
                 for seed in seeds for key in table.designs]
         for done, job in enumerate(as_completed(jobs), 1):
             key, seed, took, episodes = job.result()
@@ -131,6 +136,8 @@ def table1(args: argparse.Namespace) -> None:
         command += ["--table", args.table]
     if args.materials:
         command += ["--materials", args.materials]
+    if args.shake_time is not None:
+        command += ["--shake-time", str(args.shake_time)]
     subprocess.run(command, check=True)
     atomic_write_json(out / "experiment.json", {
         "experiment": "table1",
@@ -140,7 +147,7 @@ def table1(args: argparse.Namespace) -> None:
                   f"then E = {args.episodes_per_material} high-fidelity episodes per powder and seed",
         "table": args.table or "the paper's Table I (shipped)",
         "runs": str(runs), "base": args.base, "episodes": args.episodes, "seeds": seeds,
-        "materials": args.materials or "all of the table's",
+        "materials": args.materials or "all of the table's", "shake_time_s": args.shake_time,
         "episodes_per_material": args.episodes_per_material, "seed": args.seed, "training_seconds": seconds,
         "training_wall_s": round(trained, 1), "wall_s": round(time.monotonic() - started, 1)})
 
@@ -417,6 +424,8 @@ def main() -> None:
     t1.add_argument("--seed", type=int, default=0, help="seed of the validation episodes")
     t1.add_argument("--materials", default=None, help="only these powders of the table, comma-separated")
     t1.add_argument("--table", default=None, help="a bench CSV instead of the shipped Table I")
+    t1.add_argument("--shake-time", type=float, default=None,
+                    help="the twin's shake time (TaskConfig.shake_time_s) for fine-tuning and validation")
     g = sub.add_parser("grid", help="the 27 grid designs in both fidelities: heat maps, rankings, findings")
     g.add_argument("--out", default="results/reproduction/grid")
     g.add_argument("--runs", default="runs/reproduction/grid", help="the grid's run folder")
