@@ -156,7 +156,9 @@ def test_the_twins_shake_time_is_a_task_parameter():
         peaks.append(env.unwrapped.sim.peaks.acceleration_m_s2)
     assert peaks[0] == pytest.approx(2 * np.pi * 0.003 / 0.05**2, rel=0.01)
     assert peaks[1] == pytest.approx(peaks[0] / 4, rel=0.01)
-    with pytest.raises(ValueError, match=r"shake_time_s: 0.02 s is too short for a 3 mm shake.*9 m/s²"):
+    with pytest.raises(ValueError, match=r"shake_time_s: a 3 mm shake out and back in 0.02 s each is beyond .*9 m/s²"):
         TaskConfig(shake_time_s=0.02)
+    with pytest.raises(ValueError, match=r"max_shake_mm: a 4 mm shake out and back in 0.05 s each is beyond"):
+        TaskConfig(max_shake_mm=4.0)
     old = {k: v for k, v in TaskConfig().to_dict().items() if k != "shake_time_s"}
     assert TaskConfig.from_dict(old) == TaskConfig() and TaskConfig(shake_time_s=0.1).to_dict()["shake_time_s"] == 0.1

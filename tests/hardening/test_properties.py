@@ -61,7 +61,7 @@ def test_env_step_takes_two_finite_numbers_or_raises_value_error(env, action):
 
 @SETTINGS
 @given(field=st.sampled_from(["target_mg", "fill", "load_mg", "materials", "steps", "max_incline_deg",
-                              "max_shake_mm"]), value=VALUES)
+                              "max_shake_mm", "shake_time_s"]), value=VALUES)
 def test_task_fields_are_valid_or_a_value_error_naming_them(field, value):
     try:
         task = TaskConfig(**{field: value})

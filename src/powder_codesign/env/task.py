@@ -98,9 +98,10 @@ class TaskConfig:
                 raise InputError(f"{name}: {value!r} must be a positive finite number")
         try:
             self.motion().check_shake(self.max_shake_mm)
-        except MotionLimitError as exc:
-            raise InputError(f"shake_time_s: {self.shake_time_s!r} s is too short for a {self.max_shake_mm:g} mm "
-                             f"shake within the arm's limits: {exc}") from None
+        except MotionLimitError as exc:  # at the default time the distance is at fault, else the time
+            name = "max_shake_mm" if self.shake_time_s == MotionConfig.retract_time else "shake_time_s"
+            raise InputError(f"{name}: a {self.max_shake_mm:g} mm shake out and back in {self.shake_time_s:g} s "
+                             f"each is beyond the arm's limits: {exc}") from None
 
     def motion(self) -> MotionConfig:
         """The twin's primitive timing for this task: ``MotionConfig``'s, with the shake's *shake_time_s*."""
