@@ -160,5 +160,7 @@ def test_the_twins_shake_time_is_a_task_parameter():
         TaskConfig(shake_time_s=0.02)
     with pytest.raises(ValueError, match=r"max_shake_mm: a 4 mm shake out and back in 0.05 s each is beyond"):
         TaskConfig(max_shake_mm=4.0)
+    with pytest.raises(ValueError, match=r"shake_time_s: 5.6e\+102 s is not allowed; a retraction takes at most 1 s"):
+        TaskConfig(shake_time_s=5.6e102)
     old = {k: v for k, v in TaskConfig().to_dict().items() if k != "shake_time_s"}
     assert TaskConfig.from_dict(old) == TaskConfig() and TaskConfig(shake_time_s=0.1).to_dict()["shake_time_s"] == 0.1

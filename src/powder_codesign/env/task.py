@@ -24,6 +24,8 @@ assert len(IN_DISTRIBUTION) == len(IN_DISTRIBUTION_AOR)
 DEFAULT_TARGET_MG = 15.0
 #: The doses a task (and an episode's ``reset(options={"target_mg": ...})``) may ask for (mg).
 TARGET_MG_BOUNDS = (0.1, 1000.0)
+#: The longest shake time a task accepts (s, each way): a slower retraction is no shake.
+MAX_SHAKE_TIME_S = 1.0
 
 
 def _range(value: float | Sequence[float], field_name: str, lo: float, hi: float) -> tuple[float, float]:
@@ -59,10 +61,10 @@ class TaskConfig:
         said 3°): with 3° the pitch reaches only 30° in 10 steps, where semolina has barely started to flow
         (4–8 mg after 10 maximal steps, measured); 5° in 0.2 s is within the arm's limits.
     :param max_shake_mm: retraction at shake action +1 (mm); action −1 is no shake.
-    :param shake_time_s: the twin's shake: its retraction and its return each take this long (s), so a shake
-        of d peaks at 2π d / T² (0.05 s: 7.5 m/s² for 3 mm, Γ 0.77, the FR3-feasible profile ``deploy``
-        commands). A bench parameter: a real arm may execute a weaker shake than it is commanded, and the
-        design effects hinge on the Γ the powder feels (docs/sim.md, "The design effects"); measure a
+    :param shake_time_s: the twin's shake: its retraction and its return each take this long (s, at most
+        1), so a shake of d peaks at 2π d / T² (0.05 s: 7.5 m/s² for 3 mm, Γ 0.77, the FR3-feasible profile
+        ``deploy`` commands). A bench parameter: a real arm may execute a weaker shake than it is commanded,
+        and the design effects hinge on the Γ the powder feels (docs/sim.md, "The design effects"); measure a
         bench's with ``powder-codesign shake-test``, which prints the shake time that gives the twin its Γ.
     """
 
@@ -96,6 +98,9 @@ class TaskConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < float("inf"):
                 raise InputError(f"{name}: {value!r} must be a positive finite number")
+        if not self.shake_time_s <= MAX_SHAKE_TIME_S:
+            raise InputError(f"shake_time_s: {self.shake_time_s!r} s is not allowed; a retraction takes at most "
+                             f"{MAX_SHAKE_TIME_S:g} s (each way)")
         try:
             self.motion().check_shake(self.max_shake_mm)
         except MotionLimitError as exc:  # at the default time the distance is at fault, else the time
