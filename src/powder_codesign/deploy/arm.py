@@ -111,7 +111,7 @@ class ArmRobot(Robot):
         #: The report of the last primitive (None before the first).
         self.last_report: PrimitiveReport | None = None
         self._pose = np.eye(4)
-        self._trace: list[tuple[float, np.ndarray]] = []
+        self._trace: list[tuple[float, Sequence[float]]] = []
 
     def _start(self) -> None:
         """Read the first pose (call at the end of the driver's constructor, once connected)."""
@@ -198,7 +198,7 @@ class ArmRobot(Robot):
         if plan.command != "shake" or len(self._trace) < 2:
             return None
         times = np.array([t for t, _ in self._trace])
-        measured = np.array([pose[:3, 3] for _, pose in self._trace])
+        measured = np.array([position for _, position in self._trace], dtype=float)
         commanded_times = np.concatenate([[0.0], plan.times])
         commanded = np.concatenate([plan.start[None, :3, 3], plan.poses[:, :3, 3]])
         peaks = plan.peaks()
@@ -211,10 +211,11 @@ class ArmRobot(Robot):
 
     # ------------------------------------------------------------------ driver
 
-    def _record(self, elapsed_s: float, pose: np.ndarray) -> None:
-        """Record the measured pose (4 × 4, base frame) *elapsed_s* after the primitive's stream started; a
-        driver calls it at every control cycle of ``_stream``, from the first (at 0 s, the start)."""
-        self._trace.append((float(elapsed_s), np.asarray(pose, dtype=float)))
+    def _record(self, elapsed_s: float, position_m: Sequence[float]) -> None:
+        """Record the measured TCP position (x, y, z in metres, base frame) *elapsed_s* after the primitive's
+        stream started; a driver calls it at every control cycle of ``_stream``, from the first (at 0 s, the
+        start). Kept as given: the arrays are built once the stream has ended, not in the control loop."""
+        self._trace.append((elapsed_s, position_m))
 
     def _plan_start(self) -> np.ndarray:
         """The pose a primitive's plan starts from (default: the measured pose)."""

@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-#: Standard gravity (m/s²), for Γ = a/g.
-G = 9.81
+from powder_codesign.sim.config import GRAVITY
+
 #: Width of the smoothing window (s).
 SMOOTHING_S = 0.011
 #: The filter's polynomial order.
@@ -57,7 +57,7 @@ class ExecutedShake:
     @property
     def gamma(self) -> float:
         """The measured peak acceleration in units of gravity."""
-        return self.peak_acceleration_m_s2 / G
+        return self.peak_acceleration_m_s2 / (GRAVITY / 1000.0)  # GRAVITY is in mm/s²
 
     @property
     def tracking_ratio(self) -> float:

@@ -123,11 +123,11 @@ class FrankaRobot(ArmRobot):
             commands = (here @ moves).transpose(0, 2, 1).reshape(len(moves), 16).tolist()  # column-major rows
             control.writeOnce(lib.CartesianPose(list(state.O_T_EE_c)))
             elapsed = period.to_sec()
-            self._record(elapsed, poses.pose_from_column_major(state.O_T_EE))
+            self._record(elapsed, state.O_T_EE[12:15])  # the translation of the column-major pose
             while True:
                 state, period = control.readOnce()  # blocks until the next 1 kHz robot state
                 elapsed += period.to_sec()
-                self._record(elapsed, poses.pose_from_column_major(state.O_T_EE))
+                self._record(elapsed, state.O_T_EE[12:15])  # the translation of the column-major pose
                 k = min(max(round(elapsed / self.period_s) - 1, 0), last)  # the sample due now
                 command = lib.CartesianPose(commands[k])
                 command.motion_finished = k == last

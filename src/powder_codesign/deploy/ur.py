@@ -130,14 +130,14 @@ class URRobot(ArmRobot):
         hold = math.ceil((self.lookahead_time + 0.05) / self.period_s)
         c = self._control
         try:
-            self._record(0.0, self._read_pose())
+            self._record(0.0, self._receive.getActualTCPPose()[:3])  # [x, y, z, rx, ry, rz]: the position
             for k, target in enumerate(targets + [targets[-1]] * hold):
                 start = c.initPeriod()
                 if not c.servoL(target, lim.max_speed_m_s, lim.max_acceleration_m_s2, self.period_s,
                                 self.lookahead_time, self.gain):
                     raise RobotError(f"servoL({target}) was refused")
                 c.waitPeriod(start)
-                self._record((k + 1) * self.period_s, self._read_pose())
+                self._record((k + 1) * self.period_s, self._receive.getActualTCPPose()[:3])
         except Exception as exc:
             c.servoStop(lim.max_acceleration_m_s2)
             raise RobotError(f"ur: the {plan.command} of {plan.value:g} was aborted: {exc}") from exc
