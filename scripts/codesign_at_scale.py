@@ -4,18 +4,18 @@ best search, and results/codesign/ from them. Resumable: the same command contin
     .venv/bin/python scripts/codesign_at_scale.py [--runs runs/codesign] [--out results/codesign] \\
         [--seeds 0] [--variants similarity,plain] [--workers 2] [--export-only]
 
-For each optimiser seed and variant, ``powder-codesign search --settings scaled --seed S --similarity`` (or
-``--no-similarity``) in ``RUNS/<variant>-s<S>``, one after the other, each on ``--workers`` local workers
-and resumed when its folder exists. The first search runs the grid warm start (27 designs × 30 episodes) in
-its own folder; every later search is given that grid (``--grid``), so all of them start from the same
-warm start and the grid is paid once. Then ``powder-codesign final`` on the finished search with the lowest
-best error at its top budget (top 3 designs, 2 more seeds, E = 10 per powder in high fidelity).
+First the grid warm start, ``powder-codesign grid --settings scaled`` in ``RUNS/grid`` (27 designs × 30
+episodes, one seed, low fidelity): every search is given it (``--grid``), so all of them start from the same
+warm start and it is paid once. Then, for each optimiser seed and variant, ``powder-codesign search
+--settings scaled --seed S --similarity`` (or ``--no-similarity``) in ``RUNS/<variant>-s<S>``, one after
+the other. Each step runs on ``--workers`` local workers and is resumed when its folder exists. Last,
+``powder-codesign final`` on the finished search with the lowest best error at its top budget (top 3
+designs, 2 more seeds, E = 10 per powder in high fidelity).
 
 OUT (``--export-only`` writes only this, from whatever the runs hold, finished or not):
-``OUT/<variant>-s<S>/`` each run's records and results without checkpoints (run.json, trials.jsonl,
-progress.csv, summary.json, final.json, the best designs' STL, the final protocol's chosen STL and ONNX
-policy, the grid's records and table) and its report (``report/``, partial while the run is; the grid's in
-``grid/report/``); OUT/searches.json
+``OUT/grid/`` and ``OUT/<variant>-s<S>/`` each run's records and results without checkpoints (run.json,
+trials.jsonl, progress.csv, summary.json, final.json, the grid's table, the best designs' STL, the final
+protocol's chosen STL and ONNX policy) and its report (``report/``, partial while the run is); OUT/searches.json
 and searches.md (per search: finished or not, trials, unique configurations, warm starts, episodes, best
 design); OUT/exploration.png (unique configurations against episodes, every search).
 """
@@ -37,7 +37,7 @@ from powder_codesign.utils.io import atomic_write_bytes, atomic_write_json, atom
 VARIANTS = {"similarity": "--similarity", "plain": "--no-similarity"}
 #: the small files of a run folder that results/ keeps (paths relative to it; no checkpoints, no SMAC state)
 KEPT = ("run.json", "trials.jsonl", "progress.csv", "summary.json", "final.json", "comparison.json",
-        "grid/run.json", "grid/trials.jsonl", "grid/results.csv", "grid/results.json")
+        "results.csv", "results.json")
 KEPT_GLOBS = ("best/*.stl", "final/chosen/*")
 
 
@@ -48,15 +48,15 @@ def cli(*args: str) -> None:
     subprocess.run(command, check=True)
 
 
-def search(folder: Path, variant: str, seed: int, grid: Path | None, workers: int) -> None:
-    """The scaled preset's search of *variant* with optimiser *seed* in *folder* (resumed if it exists)."""
-    args = ["search", "--settings", "scaled", "--seed", str(seed), VARIANTS[variant], "--out", str(folder),
-            "--workers", str(workers)]
-    if grid is not None:
-        args += ["--grid", str(grid)]
-    if (folder / "run.json").exists():
-        args.append("--resume")
-    cli(*args)
+def resumed(folder: Path, *args: str) -> None:
+    """``powder-codesign *args* --out folder``, with ``--resume`` once the folder holds a run."""
+    cli(*args, "--out", str(folder), *(["--resume"] if (folder / "run.json").exists() else []))
+
+
+def search(folder: Path, variant: str, seed: int, grid: Path, workers: int) -> None:
+    """The scaled preset's search of *variant* with optimiser *seed* in *folder*, warm-started from *grid*."""
+    resumed(folder, "search", "--settings", "scaled", "--seed", str(seed), VARIANTS[variant], "--grid", str(grid),
+            "--workers", str(workers))
 
 
 def summary_row(folder: Path) -> dict[str, Any]:
@@ -68,7 +68,6 @@ def summary_row(folder: Path) -> dict[str, Any]:
     return {"search": folder.name, "finished": summary_file.exists(), "trials": len(trials),
             "unique_configurations": registry.unique_configurations(), "episodes_spent": registry.episodes_spent(),
             "warm_starts": sum(1 for r in trials if r.warm_start is not None),
-            "grid_designs": len(Registry(folder / "grid", repair=False)) if (folder / "grid").is_dir() else 0,
             "best_key": best[0].key if best else None, "best_budget": best[0].budget if best else None,
             "best_error_mg": best[0].score if best else None}
 
@@ -80,10 +79,10 @@ def best_finished(folders: list[Path]) -> Path | None:
     return min(rows, key=lambda rf: (-rf[0]["best_budget"], rf[0]["best_error_mg"]))[1] if rows else None
 
 
-def export(folders: list[Path], out: Path) -> list[dict[str, Any]]:
+def export(grid: Path, folders: list[Path], out: Path) -> list[dict[str, Any]]:
     """Copy each run's small files into OUT/<name>/, write its report there, and the table of searches."""
     rows = []
-    for folder in folders:
+    for folder in [grid, *folders]:
         target = out / folder.name
         for name in KEPT:
             if (folder / name).exists():
@@ -93,12 +92,11 @@ def export(folders: list[Path], out: Path) -> list[dict[str, Any]]:
             for path in folder.glob(pattern):
                 (target / path.relative_to(folder)).parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy2(path, target / path.relative_to(folder))
-        others = [str(f) for f in folders if f != folder]
+        others = [str(f) for f in folders if f != folder] if folder != grid else []
         cli("report", "--run", str(folder), "--out", str(target / "report"), "--no-animation",
             *[a for other in others for a in ("--compare", other)])
-        if (folder / "grid" / "run.json").exists():  # the grid warm start this search ran itself
-            cli("report", "--run", str(folder / "grid"), "--out", str(target / "grid" / "report"), "--no-animation")
-        rows.append(summary_row(folder))
+        if folder != grid:
+            rows.append(summary_row(folder))
     atomic_write_json(out / "searches.json", rows)
     atomic_write_text(out / "searches.md", markdown(rows))
     curves = [(f.name, [p for _, p in Registry(f, repair=False).progress()]) for f in folders]
@@ -107,14 +105,14 @@ def export(folders: list[Path], out: Path) -> list[dict[str, Any]]:
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
-    lines = ["| search | state | grid designs | trials | unique configurations | warm starts | episodes "
-             "| best (budget) | best error (mg, low fidelity) |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| search | state | trials | unique configurations | warm starts | episodes | best (budget) "
+             "| best error (mg, low fidelity) |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         best = "—" if r["best_key"] is None else f"{r['best_key']} ({r['best_budget']})"
         error = "—" if r["best_error_mg"] is None else f"{r['best_error_mg']:.3f}"
-        lines.append(f"| {r['search']} | {'finished' if r['finished'] else 'in progress'} | {r['grid_designs']} | "
-                     f"{r['trials']} | {r['unique_configurations']} | {r['warm_starts']} | {r['episodes_spent']} | "
-                     f"{best} | {error} |")
+        state = "finished" if r["finished"] else "in progress"
+        lines.append(f"| {r['search']} | {state} | {r['trials']} | {r['unique_configurations']} | {r['warm_starts']} "
+                     f"| {r['episodes_spent']} | {best} | {error} |")
     return "\n".join(lines) + "\n"
 
 
@@ -133,15 +131,17 @@ def main() -> None:
             parser.error(f"--variants: {v!r} is not one of {', '.join(VARIANTS)}")
     seeds = [int(s) for s in args.seeds.split(",")]
     runs, out = Path(args.runs), Path(args.out)
+    grid = runs / "grid"
     folders = [runs / f"{v}-s{s}" for s in seeds for v in variants]
     if not args.export_only:
-        for i, folder in enumerate(folders):
+        resumed(grid, "grid", "--settings", "scaled", "--workers", str(args.workers))
+        for folder in folders:
             variant, seed = folder.name.rsplit("-s", 1)
-            search(folder, variant, int(seed), None if i == 0 else folders[0] / "grid", args.workers)
+            search(folder, variant, int(seed), grid, args.workers)
         chosen = best_finished(folders)
         if chosen is not None:
             cli("final", "--run", str(chosen), "--no-report")
-    rows = export([f for f in folders if (f / "run.json").exists()], out)
+    rows = export(grid, [f for f in folders if (f / "run.json").exists()], out)
     print(json.dumps(rows, indent=1))
 
 

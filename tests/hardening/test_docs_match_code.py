@@ -94,12 +94,14 @@ def test_the_readme_states_simulates_default_actions_and_step_timing():
 
 
 def test_the_docs_name_the_settings_a_resume_may_change():
-    from powder_codesign.search.config import RESUMABLE_FIELDS
+    from powder_codesign.search.config import GRID_UNUSED_FIELDS, RESUMABLE_FIELDS
 
     text = _flat(DOCS / "search.md")
     match = re.search(r"a resume must match, except ([\w, ]+?): otherwise", text)
     assert match
     assert set(re.split(r", | and ", match[1])) == set(RESUMABLE_FIELDS)
+    match = re.search(r"a grid resumes whatever the settings it does not use are: ([\w, ]+?)\)", text)
+    assert match and set(re.split(r", | and ", match[1])) == set(GRID_UNUSED_FIELDS)
 
 
 def test_the_reliability_notes_count_the_bounded_options_as_the_command_tree_has_them():

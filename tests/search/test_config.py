@@ -70,3 +70,24 @@ def test_bad_files(tmp_path):
     y.write_text("preset: paper\n")
     with pytest.raises(ValueError, match="names preset 'paper' but 'demo'"):
         SearchConfig.load(y, base="demo")
+
+
+def test_a_run_file_from_before_donor_buffer_keeps_the_fresh_buffer_it_was_run_with(tmp_path, tiny):
+    import json
+
+    from powder_codesign.search.run import prepare_run
+
+    assert SearchConfig().donor_buffer and preset("scaled").donor_buffer
+    for job in ("search", "grid"):
+        out = tmp_path / job
+        prepare_run(out, tiny, job, resume=False)
+        saved = json.loads((out / "run.json").read_text())
+        del saved["config"]["donor_buffer"]  # as a run started before the field existed wrote it
+        (out / "run.json").write_text(json.dumps(saved))
+        assert not SearchConfig.from_run_file(saved["config"]).donor_buffer
+        if job == "search":  # its later warm starts would differ: refused, naming the field
+            with pytest.raises(ValueError, match=r"settings differ .*\(donor_buffer False -> True\)"):
+                prepare_run(out, tiny, job, resume=True)
+            prepare_run(out, replace(tiny, donor_buffer=False), job, resume=True)
+        else:  # a grid never warm-starts from a donor, nor minds the similarity settings
+            prepare_run(out, replace(tiny, use_similarity=not tiny.use_similarity, phi=0.5), job, resume=True)

@@ -65,3 +65,19 @@ def test_warm_start_copies_the_donor_policy_trained_to_exactly_b(tmp_path, tiny)
     assert (promoted.warm_start, promoted.episodes, promoted.lineage) == (donor.key, [5], "warm-b9")
     other = Objective(replace(config, use_similarity=False), tmp_path)
     assert other.plan(design, 27).start == 5  # without a donor a promotion continues the lineage
+
+
+def test_a_warm_start_takes_the_donors_replay_buffer_unless_told_not_to(tmp_path, tiny):
+    for donor_buffer in (True, False):
+        config = replace(tiny, use_similarity=True, sigma=0.5, phi=0.5, donor_buffer=donor_buffer)
+        objective = Objective(config, tmp_path / str(donor_buffer))
+        donor, design = ToolDesign(), ToolDesign(1.05, 1.0)
+        objective(donor, 3)
+        record = objective(design, 3)
+        assert record.warm_start == donor.key and record.episodes == [2]
+        run = objective.training_run(tmp_path / str(donor_buffer) / "policies" / "warm-b3", design, config.seed)
+        own = 2 * config.task.steps
+        donors = objective.training_run(tmp_path / str(donor_buffer) / "policies" / "scratch", donor,
+                                        config.seed).state()["transitions"]
+        assert donors == 3 * config.task.steps
+        assert run.state()["transitions"] == (donors + own if donor_buffer else own)

@@ -101,7 +101,7 @@ def load_run(run_dir: str | Path, name: str = "run_dir") -> RunData:
     job = saved.get("job") if isinstance(saved, dict) else None
     if job not in JOBS:
         raise InputError(f"{path / RUN_FILE}: job {job!r} is not one of {', '.join(JOBS)}")
-    config = SearchConfig.from_dict(saved.get("config", {}), section=f"{path / RUN_FILE}: config")
+    config = SearchConfig.from_run_file(saved.get("config", {}), section=f"{path / RUN_FILE}: config")
     registry = Registry(path, repair=False)
     partial = []
     if not registry.path.exists():

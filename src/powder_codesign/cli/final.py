@@ -65,7 +65,7 @@ def final_command(run_dir: Path, top: int, more_seeds: int, episodes_per_materia
     saved = read_json(layout.run_file, "a run file") if layout.run_file.exists() else None
     if not isinstance(saved, dict) or saved.get("job") != "search" or not isinstance(saved.get("config"), dict):
         raise InputError(f"--run: {run_dir} is not a search run folder (no search run.json)")
-    config = SearchConfig.from_dict(saved["config"], str(layout.run_file))
+    config = SearchConfig.from_run_file(saved["config"], str(layout.run_file))
     result = final_protocol(run_dir, config, top=top, more_seeds=more_seeds,
                             episodes_per_material=episodes_per_material, fidelity=fidelity, log=progress)
     if result is None:

@@ -29,6 +29,11 @@ PRESET_NAMES = ("demo", "paper", "scaled")
 # Fields that may change when a run is resumed (they do not change what a trial computes: a resumed training
 # run continues the same random streams, so the checkpoint interval does not change its episodes).
 RESUMABLE_FIELDS = frozenset({"total_episodes", "workers", "checkpoint_every"})
+#: Fields a grid does not use (it never warm-starts from a donor): a grid run resumes whatever they are.
+GRID_UNUSED_FIELDS = frozenset({"use_similarity", "sigma", "phi", "donor_buffer"})
+#: Fields added since run folders were first written, with the value a run file without them was run with
+#: (before ``donor_buffer``, a similarity warm start began with a fresh replay buffer).
+RUN_FILE_DEFAULTS: dict[str, Any] = {"donor_buffer": False}
 #: The integer fields and their allowed ranges (the upper bounds: :mod:`powder_codesign.utils.checks`' counts;
 #: seeds and rungs per trial at most 100, SMAC's random challengers at most a million).
 COUNT_BOUNDS: dict[str, tuple[int, int]] = {
@@ -89,6 +94,9 @@ class SearchConfig:
     :param base_policy: trained policies that start every trial without a similar donor instead of random
         networks (:mod:`~powder_codesign.search.base_policy`): a shipped policy's name or a folder of training
         runs (``<dir>/<design key>/seed-<n>``) of the learner's network shape; ``None``: from scratch.
+    :param donor_buffer: a similarity warm start also takes the donor's replay buffer (its transitions, of its
+        own design), as a base policy does; ``False``: a fresh buffer, as Algorithm 1 (the default learner's
+        ten updates per step on a buffer of a few transitions undo the donor's policy: docs/search.md).
     """
 
     b_min: int = 330
@@ -116,6 +124,7 @@ class SearchConfig:
     grid_fidelities: tuple[str, ...] = FIDELITY_NAMES
     grid_warm_start: bool = True
     base_policy: str | None = None
+    donor_buffer: bool = True
 
     def __post_init__(self) -> None:
         if isinstance(self.task, dict):
@@ -143,7 +152,7 @@ class SearchConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1:
                 raise InputError(f"{name}: {value!r} is outside the allowed range (0, 1]")
-        for name in ("use_similarity", "grid_warm_start"):
+        for name in ("use_similarity", "grid_warm_start", "donor_buffer"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(f"{name}: {getattr(self, name)!r} is not a boolean; allowed are true, false")
         check_weights(self.similarity_weights, "similarity_weights")
@@ -223,10 +232,16 @@ class SearchConfig:
             data["preset"] = base
         return cls.from_dict(data, section=str(path))
 
-    def differences(self, other: SearchConfig) -> list[str]:
-        """Names of the fields in which *other* differs, except those a resume may change."""
+    @classmethod
+    def from_run_file(cls, data: Any, section: str = "run.json: config") -> SearchConfig:
+        """The settings a run folder was started with: a field its file lacks takes the value it was run with
+        (:data:`RUN_FILE_DEFAULTS`), not today's default."""
+        return cls.from_dict({**RUN_FILE_DEFAULTS, **data} if isinstance(data, dict) else data, section)
+
+    def differences(self, other: SearchConfig, ignore: frozenset[str] = frozenset()) -> list[str]:
+        """Names of the fields in which *other* differs, except those a resume may change and *ignore*."""
         a, b = self.to_dict(), other.to_dict()
-        return sorted(k for k in a if a[k] != b[k] and k not in RESUMABLE_FIELDS)
+        return sorted(k for k in a if a[k] != b[k] and k not in RESUMABLE_FIELDS | ignore)
 
 
 def _check_materials(materials: tuple[Any, ...]) -> None:

@@ -233,8 +233,9 @@ class Objective:
                 raise InputError(f"base_policy: {self.layout.base} holds no base policies; this trial was planned "
                                  f"from {plan.base}'s")
             warm = self.base.run(plan.base, i)
-        # a base goes on training on the new design, its replay buffer with it; a donor's buffer is not copied
-        run.train(plan.target, warm_start=warm, progress=False, warm_start_buffer=plan.base is not None)
+        # a base goes on training on the new design, its replay buffer with it; a donor's too (donor_buffer)
+        buffer = plan.base is not None or (plan.donor is not None and self.config.donor_buffer)
+        run.train(plan.target, warm_start=warm, progress=False, warm_start_buffer=buffer)
         return run
 
     def _evaluate(self, design: ToolDesign, runs: list[TrainingRun]

@@ -7,7 +7,7 @@ from typing import Any
 
 from powder_codesign import __version__
 from powder_codesign.errors import InputError
-from powder_codesign.search.config import RESUMABLE_FIELDS, SearchConfig
+from powder_codesign.search.config import GRID_UNUSED_FIELDS, RESUMABLE_FIELDS, SearchConfig
 from powder_codesign.search.layout import RUN_FILE, TRIALS_FILE, RunLayout
 from powder_codesign.utils.io import atomic_write_json, read_json
 from powder_codesign.utils.lock import LOCK_FILE
@@ -31,9 +31,10 @@ def prepare_run(out: Path, config: SearchConfig, job: str, resume: bool, extra: 
                              f"it or choose another --out")
         if saved.get("job") != job:
             raise InputError(f"out: {str(out)!r} holds a {saved.get('job')} run, not a {job} run")
-        old = SearchConfig.from_dict(saved["config"])
+        old = SearchConfig.from_run_file(saved["config"], f"{path}: config")
         was, now = old.to_dict(), config.to_dict()
-        changes = [(k, was[k], now[k]) for k in old.differences(config)]
+        unused = GRID_UNUSED_FIELDS if job == "grid" else frozenset()
+        changes = [(k, was[k], now[k]) for k in old.differences(config, ignore=unused)]
         changes += [(k, saved.get("extra", {}).get(k), extra[k]) for k in sorted(extra)
                     if saved.get("extra", {}).get(k) != extra[k]]
         if changes:
