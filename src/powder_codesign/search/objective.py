@@ -7,8 +7,9 @@ Policies live in ``<run>/policies/<lineage>/<key>/seed-<n>`` (:class:`~powder_co
 A promotion to a higher budget continues the design's lineage from its checkpoint, so a configuration
 promoted to b_max has trained b_max episodes per seed in all. With similarity (paper Algorithm 1, SPEC
 §5.3) a design with a donor — another design trained to exactly the same budget b with S ≥ σ — starts a
-new lineage from the donor's policy and trains only ⌈φ·b⌉ episodes. Policies exactly at a budget are kept
-as snapshots (``<run>/policies/snapshots/b<b>/``) so that donors stay at b after their own promotion.
+new lineage from the donor's policy (and its replay buffer, ``donor_buffer``) and trains only ⌈φ·b⌉
+episodes. Policies exactly at a budget are kept as snapshots (``<run>/policies/snapshots/b<b>/``) so that
+donors stay at b after their own promotion.
 While a trial trains a lineage's folders of a design it holds ``<run>/locks/<lineage>/<key>.lock``, so
 two processes never train the same checkpoint folder at once.
 """
