@@ -135,6 +135,9 @@ def main() -> None:
     folders = [runs / f"{v}-s{s}" for s in seeds for v in variants]
     if not args.export_only:
         resumed(grid, "grid", "--settings", "scaled", "--workers", str(args.workers))
+        crashed = [r["key"] for r in json.loads((grid / "results.json").read_text())["results"] if r["status"] != "ok"]
+        if crashed:  # every search would start from a grid with a hole; the grid runs them again when resumed
+            sys.exit(f"the grid's {', '.join(crashed)} crashed (see {grid}/trials.jsonl); run this command again")
         for folder in folders:
             variant, seed = folder.name.rsplit("-s", 1)
             search(folder, variant, int(seed), grid, args.workers)

@@ -28,6 +28,20 @@ def test_tiny_grid_in_both_fidelities_resumes(tmp_path, tiny):
     assert len(Registry(tmp_path)) == 2 and again["best"] == summary["best"]
 
 
+def test_a_resumed_grid_runs_its_crashed_designs_again(tmp_path, tiny, fake, monkeypatch):
+    from tests.search.conftest import fail_at_call
+
+    config = replace(tiny, grid_budget=2, grid_seeds=1, grid_fidelities=("low",), workers=1)
+    designs = [ToolDesign.preset("grid-d0.7-w0.7-manual"), ToolDesign.preset("grid-d1.5-w1.5-full")]
+    fail_at_call(monkeypatch, "_evaluate", 2, RuntimeError("the worker running it died"))
+    first = run_grid(config, tmp_path, designs=designs, log=lambda m: None)
+    assert [r["status"] for r in first["results"]] == ["ok", "crashed"]
+    again = run_grid(config, tmp_path, designs=designs, resume=True, log=lambda m: None)
+    assert [r["status"] for r in again["results"]] == ["ok", "ok"]
+    assert [(r.key, r.status) for r in Registry(tmp_path)] == [
+        (designs[0].key, "ok"), (designs[1].key, "crashed"), (designs[1].key, "ok")]  # the first design once
+
+
 class NewestFirst:
     """Runs each trial in this process when it is submitted and gives back the newest result first, while two
     are in flight: a completion order a two-worker pool can give, made repeatable."""

@@ -1,7 +1,8 @@
 """Grid search (paper §IV-B, SPEC §5.1): every grid design trained with n seeds, evaluated in each fidelity.
 
 The designs run ``workers`` at a time on the search's pools (:mod:`.pool`); results go to
-``<run>/results.csv`` and ``results.json`` in the designs' order; the run resumes from its registry.
+``<run>/results.csv`` and ``results.json`` in the designs' order; the run resumes from its registry, and
+runs its crashed designs again.
 """
 
 from __future__ import annotations
@@ -48,7 +49,9 @@ def _grid(config: SearchConfig, out: Path, designs: list[ToolDesign], resume: bo
     registry = Registry(out)
     objective = Objective(config, out, registry, kind="grid", seeds=range(config.seed, config.seed + config.grid_seeds),
                           fidelities=grid_fidelities(config), use_similarity=False, log=log)
-    records = {d.key: r for d in designs if (r := objective.cached(d, config.grid_episodes)) is not None}
+    # a design that crashed (a lost worker, say) runs again: unlike a search's trials, a grid's are a fixed list
+    records = {d.key: r for d in designs
+               if (r := objective.cached(d, config.grid_episodes)) is not None and r.status == "ok"}
     todo = list({d.key: d for d in designs if d.key not in records}.values())  # a design named twice runs once
     if todo:
         with open_pool(config.workers, scheduler, out, log) as pool:
