@@ -99,8 +99,9 @@ def export(grid: Path, folders: list[Path], out: Path) -> list[dict[str, Any]]:
             rows.append(summary_row(folder))
     atomic_write_json(out / "searches.json", rows)
     atomic_write_text(out / "searches.md", markdown(rows))
-    curves = [(f.name, [p for _, p in Registry(f, repair=False).progress()]) for f in folders]
-    atomic_write_bytes(out / "exploration.png", unique_configurations(curves))
+    if folders:  # no search has started yet: nothing to draw
+        curves = [(f.name, [p for _, p in Registry(f, repair=False).progress()]) for f in folders]
+        atomic_write_bytes(out / "exploration.png", unique_configurations(curves))
     return rows
 
 
