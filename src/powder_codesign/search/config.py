@@ -272,7 +272,7 @@ def preset(name: str) -> SearchConfig:
     task, two trials at a time (about ten minutes on two cores); ``paper``: SPEC §5.2 with the measured best
     learner; ``scaled``: the paper's protocol (η = 3, two seeds, grid warm start, similarity warm starts,
     resume on promotion) with rungs 30/90/270 episodes from the base policy, sized for about 2.5 h on two cores
-    (docs/search.md, "The scaled preset")."""
+    but measured longer: its grid alone takes about 2.7 h (docs/search.md, "The scaled preset")."""
     if name == "paper":
         return SearchConfig()
     if name == "demo":
