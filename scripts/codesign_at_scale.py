@@ -79,24 +79,25 @@ def best_finished(folders: list[Path]) -> Path | None:
     return min(rows, key=lambda rf: (-rf[0]["best_budget"], rf[0]["best_error_mg"]))[1] if rows else None
 
 
+def keep(folder: Path, target: Path) -> None:
+    """Copy the small files of run *folder* (:data:`KEPT`, :data:`KEPT_GLOBS`) into *target*, and write its
+    report there."""
+    for path in [folder / name for name in KEPT] + [p for pattern in KEPT_GLOBS for p in folder.glob(pattern)]:
+        if path.exists():
+            (target / path.relative_to(folder)).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(path, target / path.relative_to(folder))
+
+
 def export(grid: Path, folders: list[Path], out: Path) -> list[dict[str, Any]]:
-    """Copy each run's small files into OUT/<name>/, write its report there, and the table of searches."""
-    rows = []
-    for folder in [grid, *folders]:
-        target = out / folder.name
-        for name in KEPT:
-            if (folder / name).exists():
-                (target / name).parent.mkdir(parents=True, exist_ok=True)
-                shutil.copy2(folder / name, target / name)
-        for pattern in KEPT_GLOBS:
-            for path in folder.glob(pattern):
-                (target / path.relative_to(folder)).parent.mkdir(parents=True, exist_ok=True)
-                shutil.copy2(path, target / path.relative_to(folder))
-        others = [str(f) for f in folders if f != folder] if folder != grid else []
-        cli("report", "--run", str(folder), "--out", str(target / "report"), "--no-animation",
-            *[a for other in others for a in ("--compare", other)])
-        if folder != grid:
-            rows.append(summary_row(folder))
+    """Copy the grid's and each search's small files into OUT/<name>/ with its report, and the table of
+    searches."""
+    keep(grid, out / grid.name)
+    cli("report", "--run", str(grid), "--out", str(out / grid.name / "report"), "--no-animation")
+    for folder in folders:
+        keep(folder, out / folder.name)
+        others = [a for other in folders if other != folder for a in ("--compare", str(other))]
+        cli("report", "--run", str(folder), "--out", str(out / folder.name / "report"), "--no-animation", *others)
+    rows = [summary_row(folder) for folder in folders]
     atomic_write_json(out / "searches.json", rows)
     atomic_write_text(out / "searches.md", markdown(rows))
     if folders:  # no search has started yet: nothing to draw
@@ -133,15 +134,15 @@ def main() -> None:
     seeds = [int(s) for s in args.seeds.split(",")]
     runs, out = Path(args.runs), Path(args.out)
     grid = runs / "grid"
-    folders = [runs / f"{v}-s{s}" for s in seeds for v in variants]
+    searches = [(v, s, runs / f"{v}-s{s}") for s in seeds for v in variants]
+    folders = [folder for _, _, folder in searches]
     if not args.export_only:
         resumed(grid, "grid", "--settings", "scaled", "--workers", str(args.workers))
         crashed = [r["key"] for r in json.loads((grid / "results.json").read_text())["results"] if r["status"] != "ok"]
         if crashed:  # every search would start from a grid with a hole; the grid runs them again when resumed
             sys.exit(f"the grid's {', '.join(crashed)} crashed (see {grid}/trials.jsonl); run this command again")
-        for folder in folders:
-            variant, seed = folder.name.rsplit("-s", 1)
-            search(folder, variant, int(seed), grid, args.workers)
+        for variant, seed, folder in searches:
+            search(folder, variant, seed, grid, args.workers)
         chosen = best_finished(folders)
         if chosen is not None:
             cli("final", "--run", str(chosen), "--no-report")
